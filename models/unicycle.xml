@@ -1,0 +1,64 @@
+<!-- A differential-drive robot: the physical unicycle.
+     Two driven wheels on hinges and a passive ball caster roll on a floor with friction;
+     the no-side-slip constraint of the unicycle model comes from wheel contact, not from code.
+     The control state (x, y, heading) is the pose of the axle centre, the chassis frame. -->
+<mujoco model="unicycle">
+  <compiler angle="degree" autolimits="true"/>
+  <option timestep="0.002" integrator="implicitfast"/>
+
+  <visual>
+    <global offwidth="1280" offheight="720"/>
+  </visual>
+
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1=".82 .84 .86" rgb2=".72 .74 .76" width="512" height="512"/>
+    <material name="floor" texture="grid" texrepeat="8 8" reflectance=".05"/>
+    <material name="body" rgba=".20 .45 .75 1"/>
+    <material name="wheel" rgba=".15 .15 .15 1"/>
+  </asset>
+
+  <default>
+    <geom friction="1.0 0.005 0.0001"/>
+    <default class="wheel">
+      <geom type="cylinder" size=".05 .012" zaxis="0 1 0" material="wheel" mass=".25"/>
+      <joint type="hinge" axis="0 1 0" damping=".001"/>
+    </default>
+    <!-- Velocity servo on the wheel: ctrlrange is the wheel-speed limit (rad/s),
+         forcerange the motor torque limit (N m). -->
+    <default class="motor">
+      <velocity kv="0.6" ctrlrange="-20 20" forcerange="-1.2 1.2"/>
+    </default>
+  </default>
+
+  <worldbody>
+    <light pos="0 0 6" dir="0 0 -1" diffuse=".8 .8 .8"/>
+    <geom name="floor" type="plane" size="6 6 .1" material="floor"/>
+
+    <body name="chassis" pos="0 0 .05">
+      <freejoint name="root"/>
+      <geom name="chassis" type="box" size=".12 .1 .025" pos="-.04 0 .02" material="body" mass="2.0"/>
+      <geom name="heading" type="box" size=".03 .015 .008" pos=".09 0 .05" rgba=".95 .55 .1 1" mass="0"/>
+      <site name="axle" pos="0 0 0" size=".01"/>
+
+      <body name="left_wheel" pos="0 .13 0">
+        <joint name="left_wheel" class="wheel"/>
+        <geom name="left_wheel" class="wheel"/>
+      </body>
+      <body name="right_wheel" pos="0 -.13 0">
+        <joint name="right_wheel" class="wheel"/>
+        <geom name="right_wheel" class="wheel"/>
+      </body>
+
+      <!-- Passive caster: a sphere on a ball joint, rolling freely in any direction. -->
+      <body name="caster" pos="-.13 0 -.025">
+        <joint name="caster" type="ball" damping=".0005"/>
+        <geom name="caster" type="sphere" size=".025" mass=".05" rgba=".6 .6 .6 1"/>
+      </body>
+    </body>
+  </worldbody>
+
+  <actuator>
+    <velocity name="left_wheel" class="motor" joint="left_wheel"/>
+    <velocity name="right_wheel" class="motor" joint="right_wheel"/>
+  </actuator>
+</mujoco>

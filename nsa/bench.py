@@ -1,0 +1,231 @@
+"""`python -m nsa.bench SYSTEM --grid`: sweep a grid of initial states with every controller.
+
+Prints a table per controller and writes summary.json, points.json, trajectories.npz,
+report.md and the trajectory figures to the output folder. Bad input ends with a one-line
+error and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from nsa import plots, results
+from nsa.grid import Axis, GridError
+from nsa.metrics import summarize
+from nsa.rollout import rollout
+from nsa.spec import Benchmark, default_benchmark_path, load_benchmark
+from nsa.systems import SYSTEMS, System, get_system
+
+
+class UsageError(Exception):
+    """Bad input: reported in one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, not argparse's usage block
+        raise UsageError(message)
+
+
+def _assignments(items: list[str], what: str, parse) -> dict:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"{what} is NAME=VALUE, got {item!r}")
+        out[name] = parse(value)
+    return out
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise UsageError(f"not a number: {text!r}") from None
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m nsa.bench", description=__doc__.splitlines()[0])
+    p.add_argument("system", help=f"one of: {', '.join(sorted(SYSTEMS))}")
+    p.add_argument("--grid", action="store_true", help="sweep the benchmark's grid")
+    p.add_argument("--spec", type=Path, help="benchmark file (default benchmarks/SYSTEM.toml)")
+    p.add_argument("--controllers", help="comma-separated names (default: all of the file's)")
+    p.add_argument("--size", type=int, help="points per swept axis")
+    p.add_argument("--axis", action="append", default=[], metavar="NAME=MIN:MAX:NUM",
+                   help="sweep this state component over a range (file units, degrees)")
+    p.add_argument("--samples", type=int, help="draw this many random initial states in "
+                   "the grid's box instead of the lattice")
+    p.add_argument("--seed", type=int, help="seed of --samples (default 0)")
+    p.add_argument("--horizon", type=float, help="simulated seconds per run")
+    p.add_argument("--tol", action="append", default=[], metavar="MEASURE=VALUE",
+                   help="convergence tolerance of an error measure, in its unit")
+    p.add_argument("--out", type=Path, help="output folder (default runs/SYSTEM)")
+    p.add_argument("--threads", type=int, default=0, help="simulation threads (0: all CPUs)")
+    p.add_argument("--record-mb", type=float, default=64.0,
+                   help="memory bound of the recorded trajectories")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def configure(args: argparse.Namespace) -> tuple[System, Benchmark]:
+    """The system and the benchmark, as the arguments ask; UsageError or GridError if not."""
+    system = get_system(args.system)()
+    bench = load_benchmark(args.spec or default_benchmark_path(args.system))
+    if bench.system != args.system:
+        raise UsageError(f"{args.spec} is a benchmark of {bench.system!r}, not {args.system!r}")
+    if args.horizon is not None and not args.horizon > 0:
+        raise UsageError(f"--horizon must be positive, got {args.horizon}")
+    bench = bench.with_overrides(
+        controllers=args.controllers.split(",") if args.controllers else None,
+        size=args.size,
+        axes=_assignments(args.axis, "--axis", Axis.parse),
+        samples=args.samples,
+        seed=args.seed,
+        horizon=args.horizon,
+        tolerance=_assignments(args.tol, "--tol", _float),
+    )
+    bench.check(system)
+    return system, bench
+
+
+def null_line_distance(system: System, target: np.ndarray, final_state: np.ndarray):
+    line = system.null_space_line(target)
+    if line is None:
+        return None
+    point, direction = line
+    d = final_state[:, :2] - point
+    dist = np.abs(d[:, 0] * direction[1] - d[:, 1] * direction[0])
+    dist = dist[np.isfinite(dist)]
+    return {"median": float(np.median(dist)), "max": float(dist.max())} if dist.size else None
+
+
+def sweep(system: System, bench: Benchmark, *, threads: int = 0, record_mb: float = 64.0,
+          progress: bool = True) -> tuple[dict, np.ndarray, dict]:
+    """Run every controller of `bench` over its grid; the summary, initial states, rollouts."""
+    target = bench.target_state(system)
+    x0 = bench.initial_states(system)
+    tolerance = bench.tolerances(system)
+    measures = [m.name for m in system.measures]
+    rollouts, summaries = {}, {}
+    for name, controller in bench.build_controllers().items():
+        r = rollout(system, controller, x0, target, bench.horizon, tolerance,
+                    record_mb=record_mb, nthread=threads, progress=progress,
+                    desc=f"{system.name}/{name} ({len(x0)} points)")
+        rollouts[name] = r
+        s = summarize(r.records, measures)
+        s["gains"] = controller.params()
+        s["null_line_distance"] = null_line_distance(system, target, r.records["final_state"])
+        summaries[name] = s
+    summary = {
+        "system": system.name,
+        "grid": bench.grid.to_json(),
+        "benchmark": bench.to_json(),
+        "units": {m.name: m.unit for m in system.measures},
+        "controllers": summaries,
+        "versions": results.versions(),
+        "machine": results.machine(),
+    }
+    return summary, system.to_display(x0), rollouts
+
+
+def _fmt(v, spec=".3g") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def table(summary: dict) -> str:
+    """The per-controller table, as Markdown (it reads as plain text too)."""
+    units = summary["units"]
+    head = ["controller", "converged", "diverged", "t50 [s]", "t90 [s]"]
+    for m, u in units.items():
+        head.append(f"{m} error p50/p90/max [{u}]")
+    head += ["effort median [J]", "saturated steps"]
+    rows = []
+    for name, s in summary["controllers"].items():
+        row = [name, f"{100 * s['converged_fraction']:.1f}% ({s['converged']}/{s['n']})",
+               str(s["diverged"]), _fmt(s["time_to_converge"]["median"]),
+               _fmt(s["time_to_converge"]["p90"])]
+        for m in units:
+            fe = s["final_error"][m]
+            row.append("/".join(_fmt(fe[q]) for q in ("p50", "p90", "max")))
+        row += [_fmt(s["effort"]["median"]),
+                "-" if s["saturation"] is None else f"{100 * s['saturation']:.1f}%"]
+        rows.append(row)
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def report(summary: dict, command: str) -> str:
+    b = summary["benchmark"]
+    lines = [
+        f"# {summary['system']}: convergence over {next(iter(summary['controllers'].values()))['n']} initial states",
+        "",
+        f"Made by `{command}` from this folder's `summary.json`.",
+        "",
+        f"- target: {b['target']}; horizon {b['horizon']} s; tolerances {b['tolerance']} "
+        f"({summary['units']}), held to the end of the horizon",
+        f"- grid: {b['grid']['components']}",
+        f"- versions: {summary['versions']}",
+        f"- machine: {summary['machine']}",
+        "",
+        table(summary),
+        "",
+    ]
+    for name, s in summary["controllers"].items():
+        if s["null_line_distance"]:
+            d = s["null_line_distance"]
+            lines.append(f"- {name}: terminal states lie within {d['max']:.3g} m "
+                         f"(median {d['median']:.3g} m) of the null-space line.")
+    for name in summary["controllers"]:
+        lines.append(f"\n![{name}](trajectories_{name}.png)")
+    return "\n".join(lines) + "\n"
+
+
+def write_figures(out: Path, system: System, summary: dict) -> None:
+    """The trajectory figure of every controller, from the written result files."""
+    trajectories = results.read_trajectories(out)
+    points = results.read_points(out)
+    target = np.array([summary["benchmark"]["target"][s] for s in system.state_names])
+    line = system.null_space_line(system.to_internal(target))
+    for name in summary["controllers"]:
+        plots.trajectory_figure(
+            out / f"trajectories_{name}.png",
+            trajectory=trajectories[name], target=target,
+            converged=points["controllers"][name]["converged"], null_line=line,
+            title=f"{system.name}: {name}, "
+                  f"{100 * summary['controllers'][name]['converged_fraction']:.1f}% converged",
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = parser().parse_args(argv)
+        system, bench = configure(args)
+        if not args.grid:
+            raise UsageError("nothing to do: pass --grid to sweep the benchmark's grid")
+        out = args.out or Path("runs") / system.name
+        results.check_writable(out)
+    except (UsageError, GridError, ValueError, PermissionError) as err:
+        print(f"nsa.bench: error: {err}", file=sys.stderr)
+        return 2
+
+    start = time.perf_counter()
+    summary, initial, rollouts = sweep(system, bench, threads=args.threads,
+                                       record_mb=args.record_mb, progress=not args.quiet)
+    wall = time.perf_counter() - start
+    results.write(out, summary, initial, rollouts)
+    command = results.command_line()
+    write_figures(out, system, summary)
+    (out / "report.md").write_text(report(summary, command))
+    print(table(summary))
+    print(f"\n{len(initial)} points x {len(rollouts)} controllers in {wall:.1f} s; "
+          f"results in {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""What every controller is: a batched map from the error and the system's J, f to u.
+
+Controllers are pure numpy and know nothing of MuJoCo, so they can be tested on kinematic
+models alone. They see only `e = x_d (-) x`, `J(x)` and `f(x)`, and command the input u of
+`xdot = f(x) + J(x) u`; the system turns u into actuator controls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import ClassVar
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A controller with a diagonal error gain K: lambda = K e.
+
+    `K` is one gain per state component. `kK` scales the inverse-kinematics term.
+    """
+
+    K: tuple[float, ...]
+    kK: float = 1.0
+
+    name: ClassVar[str]
+
+    def __post_init__(self):
+        object.__setattr__(self, "K", tuple(float(k) for k in self.K))
+        if not all(k > 0 for k in self.K) or self.kK <= 0:
+            raise ValueError(f"{self.name}: gains must be positive, got {self.params()}")
+
+    def params(self) -> dict:
+        return asdict(self)
+
+    def command(self, e: np.ndarray, J: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """u (B, m) from e (B, n), J (B, n, m) and f (B, n)."""
+        raise NotImplementedError
+
+    def lam(self, e: np.ndarray) -> np.ndarray:
+        if len(self.K) != e.shape[-1]:
+            raise ValueError(f"{self.name}: K has {len(self.K)} gains, the state {e.shape[-1]}")
+        return e * np.asarray(self.K)

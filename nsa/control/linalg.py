@@ -1,0 +1,32 @@
+"""Batched linear algebra for Jacobian-like maps J (B, n, m) of full column rank m < n."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def bmv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Batched matrix-vector product: A (B, p, q) times x (B, q) -> (B, p)."""
+    return np.einsum("bij,bj->bi", A, x)
+
+
+def left_pinv(J: np.ndarray) -> np.ndarray:
+    """J+ = (J^T J)^-1 J^T, the left pseudoinverse, (B, m, n)."""
+    JT = np.swapaxes(J, -1, -2)
+    return np.linalg.solve(JT @ J, JT)
+
+
+def null_direction(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
+    """Unit t (B, n) spanning the null space of J+ (= the left null space of J).
+
+    J has rank n - 1, so I - J J+ = t t^T. t is that projector's largest column,
+    normalised: the last left-singular vector of J up to sign, without an SVD per step.
+    The sign is arbitrary here; the controllers are built so that it does not matter.
+    """
+    n = J.shape[-2]
+    if J.shape[-1] != n - 1:
+        raise ValueError(f"J+ must have a one-dimensional null space; J is {n}x{J.shape[-1]}")
+    P = np.eye(n) - J @ J_pinv
+    col = np.argmax(np.einsum("bij,bij->bj", P, P), axis=-1)
+    t = np.take_along_axis(P, col[:, None, None], axis=-1)[..., 0]
+    return t / np.linalg.norm(t, axis=-1, keepdims=True)

@@ -1,0 +1,93 @@
+"""Initial-state grids: per state component either a fixed value or a swept axis.
+
+Values are in the units of the benchmark files (angles in degrees); `Grid.states` turns
+them into the system's internal units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class GridError(ValueError):
+    """A grid or benchmark definition that cannot be used, with the reason."""
+
+
+@dataclass(frozen=True)
+class Axis:
+    min: float
+    max: float
+    num: int
+
+    def __post_init__(self):
+        if not (np.isfinite(self.min) and np.isfinite(self.max)):
+            raise GridError(f"axis bounds must be finite, got {self.min}..{self.max}")
+        if self.max < self.min:
+            raise GridError(f"axis max {self.max} is below min {self.min}")
+        if self.num < 1:
+            raise GridError(f"an axis needs at least one point, got num={self.num}")
+
+    def values(self) -> np.ndarray:
+        return np.linspace(self.min, self.max, self.num)
+
+    @classmethod
+    def parse(cls, text: str) -> "Axis":
+        """An axis written MIN:MAX:NUM, as on the command line."""
+        parts = text.split(":")
+        try:
+            if len(parts) != 3:
+                raise ValueError
+            return cls(float(parts[0]), float(parts[1]), int(parts[2]))
+        except ValueError:
+            raise GridError(f"an axis is MIN:MAX:NUM with numbers, got {text!r}") from None
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Initial states: `components` maps every state name to a float or an Axis."""
+
+    components: dict[str, float | Axis]
+    samples: int | None = None  # None: the lattice; else this many uniform random draws
+    seed: int = 0
+
+    def validate(self, state_names: tuple[str, ...]) -> None:
+        missing = [s for s in state_names if s not in self.components]
+        extra = [s for s in self.components if s not in state_names]
+        if missing or extra:
+            raise GridError(
+                f"grid components must be exactly {', '.join(state_names)}"
+                + (f"; missing {', '.join(missing)}" if missing else "")
+                + (f"; unknown {', '.join(extra)}" if extra else "")
+            )
+        for name, value in self.components.items():
+            if not isinstance(value, Axis) and not np.isfinite(value):
+                raise GridError(f"grid value of {name} must be finite, got {value}")
+        if self.samples is not None and self.samples < 1:
+            raise GridError(f"samples must be at least 1, got {self.samples}")
+
+    @property
+    def swept(self) -> list[str]:
+        return [k for k, v in self.components.items() if isinstance(v, Axis)]
+
+    def points(self, state_names: tuple[str, ...]) -> np.ndarray:
+        """The initial states (B, n) in file units, lattice order: last swept axis fastest."""
+        self.validate(state_names)
+        if self.samples is not None:
+            rng = np.random.default_rng(self.seed)
+            cols = []
+            for s in state_names:
+                v = self.components[s]
+                cols.append(rng.uniform(v.min, v.max, self.samples) if isinstance(v, Axis)
+                            else np.full(self.samples, float(v)))
+            return np.stack(cols, axis=1)
+        axes = [self.components[s].values() if isinstance(self.components[s], Axis)
+                else np.array([float(self.components[s])]) for s in state_names]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        return np.stack([m.ravel() for m in mesh], axis=1)
+
+    def to_json(self) -> dict:
+        comps = {k: ({"min": v.min, "max": v.max, "num": v.num} if isinstance(v, Axis) else v)
+                 for k, v in self.components.items()}
+        return {"components": comps, "samples": self.samples, "seed": self.seed}

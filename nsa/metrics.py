@@ -1,0 +1,74 @@
+"""Per-point outcomes of a closed-loop sweep, tracked online at physics rate, and their summary.
+
+A point converges when every error measure is within its tolerance from some time on, to the
+end of the horizon; its time to converge is the first time from which that holds. A point
+that diverged is never counted as converged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Tracker:
+    """Accumulates, step by step and batched, what the summary needs: no trajectory kept."""
+
+    def __init__(self, n_points: int, tolerance: np.ndarray, dt: float):
+        self.tolerance = np.asarray(tolerance, dtype=float)
+        self.dt = dt
+        self.last_outside = np.full(n_points, -1)  # last step whose state was outside
+        self.effort = np.zeros(n_points)  # J: integral of sum |actuator power|
+        self.saturated_steps = np.zeros(n_points, dtype=np.int64)
+        self.steps = 0
+
+    def observe(self, k: int, measured: np.ndarray) -> None:
+        """The error measures (B, M) of the state after k steps."""
+        outside = (measured >= self.tolerance).any(axis=-1) | ~np.isfinite(measured).all(axis=-1)
+        self.last_outside[outside] = k
+
+    def actuate(self, saturated: np.ndarray, power: np.ndarray) -> None:
+        """One step's actuator saturation flags (B,) and mechanical power (B,)."""
+        self.saturated_steps += saturated
+        self.effort += np.abs(power) * self.dt
+        self.steps += 1
+
+    def records(self, final_measured: np.ndarray, diverged: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-point records once the last state (after `steps` steps) has been observed."""
+        converged = (self.last_outside < self.steps) & ~diverged
+        time = np.where(converged, (self.last_outside + 1) * self.dt, np.nan)
+        final = np.where(diverged[:, None], np.nan, final_measured)
+        return {
+            "converged": converged,
+            "diverged": diverged,
+            "time_to_converge": time,
+            "final_error": final,
+            "effort": self.effort,
+            "saturation": self.saturated_steps / max(self.steps, 1),
+        }
+
+
+def _pct(values: np.ndarray, q: float) -> float | None:
+    values = values[np.isfinite(values)]
+    return float(np.percentile(values, q)) if values.size else None
+
+
+def summarize(records: dict[str, np.ndarray], measure_names: list[str]) -> dict:
+    """One controller's summary over a grid: the numbers the table and summary.json show."""
+    converged, diverged = records["converged"], records["diverged"]
+    time = records["time_to_converge"]
+    alive = ~diverged
+    return {
+        "n": int(converged.size),
+        "converged": int(converged.sum()),
+        "converged_fraction": float(converged.mean()) if converged.size else 0.0,
+        "diverged": int(diverged.sum()),
+        "time_to_converge": {"median": _pct(time, 50), "p90": _pct(time, 90)},
+        "final_error": {
+            name: {q: _pct(records["final_error"][:, i], p) for q, p in
+                   (("p50", 50), ("p90", 90), ("max", 100))}
+            for i, name in enumerate(measure_names)
+        },
+        "effort": {"median": _pct(records["effort"][alive], 50),
+                   "mean": float(records["effort"][alive].mean()) if alive.any() else None},
+        "saturation": float(records["saturation"][alive].mean()) if alive.any() else None,
+    }

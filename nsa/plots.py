@@ -1,0 +1,55 @@
+"""Figures rendered from a sweep's result files (matplotlib, no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plane_trajectories(
+    ax,
+    trajectory: np.ndarray,
+    target: np.ndarray,
+    converged: np.ndarray,
+    null_line: tuple[np.ndarray, np.ndarray] | None,
+    title: str,
+) -> None:
+    """Paths in the plane of the first two state components, in the style of the seed's
+    Figs. 1 and 2: starts as circles, terminal states as squares, the null-space line."""
+    for path in trajectory:
+        ok = np.isfinite(path[:, 0])
+        ax.plot(path[ok, 0], path[ok, 1], color="0.55", lw=0.5, alpha=0.7)
+    start, end = trajectory[:, 0], np.array([p[np.isfinite(p[:, 0])][-1] for p in trajectory])
+    ax.plot(start[:, 0], start[:, 1], "o", mfc="none", mec="tab:red", ms=4, label="start")
+    ax.plot(end[~converged, 0], end[~converged, 1], "s", color="tab:red", ms=4,
+            label="terminal, not converged")
+    ax.plot(end[converged, 0], end[converged, 1], "s", color="tab:green", ms=4,
+            label="terminal, converged")
+    if null_line is not None:
+        point, direction = null_line
+        span = np.abs(trajectory[..., :2][np.isfinite(trajectory[..., 0])]).max() * 1.2
+        s = np.array([-span, span])
+        ax.plot(point[0] + s * direction[0], point[1] + s * direction[1], color="tab:blue",
+                lw=1.5, label="null space of J+ at the target")
+        ax.set_xlim(-span / 1.1, span / 1.1)
+        ax.set_ylim(-span / 1.1, span / 1.1)
+    ax.plot(target[0], target[1], "*", color="k", ms=10, label="target")
+    ax.set_aspect("equal")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+
+
+def trajectory_figure(path: Path, **kwargs) -> None:
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=110)
+    plane_trajectories(ax, **kwargs)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

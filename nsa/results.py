@@ -1,0 +1,98 @@
+"""A sweep's results as data: summary.json, points.json and trajectories.npz in one folder.
+
+Markdown and figures are rendered from these files, never the other way round.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from nsa.rollout import Rollout
+
+PACKAGES = ("nsa", "mujoco", "numpy", "qpsolvers", "clarabel", "matplotlib")
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "absent"
+    return out
+
+
+def machine() -> dict:
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+    }
+
+
+def check_writable(out: Path) -> None:
+    """Fail now, not after the sweep, if `out` cannot take the results."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".nsa-write-probe"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as err:
+        raise PermissionError(f"output directory {out} is not writable: {err.strerror}") from None
+
+
+def _jsonable(a: np.ndarray) -> list:
+    """Arrays to lists with NaN as null, so that the JSON is standard."""
+    a = np.asarray(a)
+    if a.dtype == bool:
+        return a.tolist()
+    return np.where(np.isfinite(a), a, None).tolist()
+
+
+def write(out: Path, summary: dict, initial: np.ndarray, rollouts: dict[str, Rollout]) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    points = {
+        "initial": _jsonable(initial),
+        "controllers": {
+            name: {key: _jsonable(value) for key, value in r.records.items()}
+            for name, r in rollouts.items()
+        },
+    }
+    (out / "points.json").write_text(json.dumps(points) + "\n")
+    np.savez_compressed(
+        out / "trajectories.npz",
+        times=next(iter(rollouts.values())).times,
+        **{name: r.trajectory for name, r in rollouts.items()},
+    )
+
+
+def read_summary(out: Path) -> dict:
+    return json.loads((Path(out) / "summary.json").read_text())
+
+
+def read_points(out: Path) -> dict:
+    """points.json with its lists back as arrays (null as NaN)."""
+    data = json.loads((Path(out) / "points.json").read_text())
+    def arr(v):
+        a = np.array(v)
+        return a if a.dtype == bool else np.array(v, dtype=float)  # None -> NaN
+    return {"initial": np.array(data["initial"], dtype=float),
+            "controllers": {c: {k: arr(v) for k, v in rec.items()}
+                            for c, rec in data["controllers"].items()}}
+
+
+def read_trajectories(out: Path) -> dict[str, np.ndarray]:
+    with np.load(Path(out) / "trajectories.npz") as f:
+        return {k: f[k] for k in f.files}
+
+
+def command_line() -> str:
+    return " ".join(["python -m nsa.bench", *sys.argv[1:]])

@@ -1,0 +1,156 @@
+"""A benchmark definition: `benchmarks/SYSTEM.toml` read, overridden and checked.
+
+The file names the target, the grid of initial states, the horizon, the tolerances of the
+error measures and the gains of every controller. Values are in the file units (angles in
+degrees); the system converts them.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from nsa.control import CONTROLLERS, Controller
+from nsa.grid import Axis, Grid, GridError
+from nsa.systems import System
+
+BENCHMARKS_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    system: str
+    horizon: float
+    target: dict[str, float]
+    grid: Grid
+    tolerance: dict[str, float]
+    controllers: dict[str, dict] = field(default_factory=dict)
+
+    def check(self, system: System) -> None:
+        """Raise GridError unless every part fits `system`."""
+        if not self.horizon > 0:
+            raise GridError(f"horizon must be positive, got {self.horizon}")
+        self.grid.validate(system.state_names)
+        if set(self.target) != set(system.state_names):
+            raise GridError(f"target must give exactly {', '.join(system.state_names)}")
+        names = [m.name for m in system.measures]
+        if set(self.tolerance) != set(names):
+            raise GridError(f"tolerance must give exactly {', '.join(names)}")
+        for name, tol in self.tolerance.items():
+            if not tol > 0:
+                raise GridError(f"tolerance {name} must be positive, got {tol}")
+        unknown = [c for c in self.controllers if c not in CONTROLLERS]
+        if unknown or not self.controllers:
+            raise GridError(f"unknown controllers {', '.join(unknown) or '(none given)'}; "
+                            f"known: {', '.join(CONTROLLERS)}")
+
+    def target_state(self, system: System) -> np.ndarray:
+        return system.to_internal([self.target[s] for s in system.state_names])
+
+    def initial_states(self, system: System) -> np.ndarray:
+        return system.to_internal(self.grid.points(system.state_names))
+
+    def tolerances(self, system: System) -> np.ndarray:
+        return np.array([self.tolerance[m.name] for m in system.measures])
+
+    def build_controllers(self) -> dict[str, Controller]:
+        out = {}
+        for name, gains in self.controllers.items():
+            try:
+                out[name] = CONTROLLERS[name](**gains)
+            except TypeError as err:
+                raise GridError(f"controller {name}: {err}") from None
+            except ValueError as err:
+                raise GridError(str(err)) from None
+        return out
+
+    def to_json(self) -> dict:
+        return {
+            "system": self.system,
+            "horizon": self.horizon,
+            "target": self.target,
+            "grid": self.grid.to_json(),
+            "tolerance": self.tolerance,
+            "controllers": self.controllers,
+        }
+
+    def with_overrides(
+        self,
+        *,
+        controllers: list[str] | None = None,
+        size: int | None = None,
+        axes: dict[str, Axis] | None = None,
+        samples: int | None = None,
+        seed: int | None = None,
+        horizon: float | None = None,
+        tolerance: dict[str, float] | None = None,
+    ) -> "Benchmark":
+        comps = dict(self.grid.components)
+        if size is not None:
+            if size < 1:
+                raise GridError(f"--size must be at least 1, got {size}")
+            comps = {k: replace(v, num=size) if isinstance(v, Axis) else v
+                     for k, v in comps.items()}
+        for name, axis in (axes or {}).items():
+            if name not in comps:
+                raise GridError(f"unknown grid axis {name!r}; axes: {', '.join(comps)}")
+            comps[name] = axis
+        grid = Grid(comps,
+                    samples if samples is not None else self.grid.samples,
+                    seed if seed is not None else self.grid.seed)
+        chosen = self.controllers
+        if controllers is not None:
+            unknown = [c for c in controllers if c not in self.controllers]
+            if unknown:
+                raise GridError(f"unknown controllers {', '.join(unknown)}; "
+                                f"this benchmark has {', '.join(self.controllers)}")
+            chosen = {c: self.controllers[c] for c in controllers}
+        tol = dict(self.tolerance)
+        for name, value in (tolerance or {}).items():
+            if name not in tol:
+                raise GridError(f"unknown tolerance {name!r}; measures: {', '.join(tol)}")
+            tol[name] = value
+        return replace(self, grid=grid, controllers=chosen, tolerance=tol,
+                       horizon=self.horizon if horizon is None else horizon)
+
+
+def _component(name: str, value) -> float | Axis:
+    if isinstance(value, dict):
+        try:
+            return Axis(float(value["min"]), float(value["max"]), int(value["num"]))
+        except (KeyError, TypeError, ValueError):
+            raise GridError(f"grid axis {name} needs numbers min, max and num") from None
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    raise GridError(f"grid component {name} must be a number or {{min, max, num}}")
+
+
+def load_benchmark(path: Path) -> Benchmark:
+    """Read a benchmark TOML file; GridError says what is wrong with it."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise GridError(f"no benchmark file {path}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise GridError(f"{path}: not valid TOML: {err}") from None
+    try:
+        return Benchmark(
+            system=str(data["system"]),
+            horizon=float(data["horizon"]),
+            target={k: float(v) for k, v in data["target"].items()},
+            grid=Grid({k: _component(k, v) for k, v in data["initial"].items()},
+                      data.get("samples"), int(data.get("seed", 0))),
+            tolerance={k: float(v) for k, v in data["tolerance"].items()},
+            controllers={k: dict(v) for k, v in data["controllers"].items()},
+        )
+    except KeyError as err:
+        raise GridError(f"{path}: missing {err.args[0]!r}") from None
+    except (TypeError, ValueError, AttributeError) as err:
+        raise GridError(f"{path}: {err}") from None
+
+
+def default_benchmark_path(system: str) -> Path:
+    return BENCHMARKS_DIR / f"{system}.toml"

@@ -1,0 +1,71 @@
+"""The wheeled unicycle: a differential-drive robot, `models/unicycle.xml`.
+
+State x = (x, y, heading) of the axle centre; input u = (v, omega), forward speed and yaw
+rate. Driftless: xdot = J(heading) u with J = [[cos, 0], [sin, 0], [0, 1]]. The input maps
+to wheel speeds through the wheel radius and track width, read from the compiled model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nsa.systems.base import Measure, Observation, System
+
+
+def yaw_of_quat(q: np.ndarray) -> np.ndarray:
+    """Heading (rotation about world z) of unit quaternions (..., 4) in MuJoCo's w, x, y, z."""
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class Unicycle(System):
+    name = "unicycle"
+    model_file = "unicycle.xml"
+    state_names = ("x", "y", "heading")
+    angular = (False, False, True)
+    input_names = ("v", "omega")
+    measures = (
+        Measure("position", (0, 1), "m"),
+        Measure("heading", (2,), "deg", float(np.rad2deg(1.0))),
+    )
+
+    def __init__(self, model=None):
+        super().__init__(model)
+        m = self.model
+        left, right = m.body("left_wheel"), m.body("right_wheel")
+        self.track = float(np.linalg.norm(left.pos - right.pos))
+        self.wheel_radius = float(m.geom("left_wheel").size[0])
+        self._root_qpos = int(m.joint("root").qposadr[0])
+        # Row i of this matrix gives actuator i's wheel speed from (v, omega).
+        rows = {"left_wheel": (1.0, -self.track / 2), "right_wheel": (1.0, self.track / 2)}
+        self._wheel_map = np.array(
+            [rows[m.joint(m.actuator_trnid[i, 0]).name] for i in range(m.nu)]
+        ) / self.wheel_radius
+
+    def observe(self, sim) -> Observation:
+        q = sim.qpos[:, self._root_qpos : self._root_qpos + 7]
+        heading = yaw_of_quat(q[:, 3:7])
+        x = np.stack([q[:, 0], q[:, 1], heading], axis=1)
+        B = len(x)
+        J = np.zeros((B, 3, 2))
+        J[:, 0, 0] = np.cos(heading)
+        J[:, 1, 0] = np.sin(heading)
+        J[:, 2, 1] = 1.0
+        return Observation(x, J, np.zeros((B, 3)))
+
+    def null_space_line(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # With the heading at the target, J+ annihilates the sideways direction
+        # t = (-sin, cos, 0): IKC stops wherever the position error points along it.
+        h = float(target[2])
+        return np.asarray(target[:2], dtype=float), np.array([-np.sin(h), np.cos(h)])
+
+    def actuator_controls(self, u: np.ndarray) -> np.ndarray:
+        return u @ self._wheel_map.T
+
+    def set_state(self, sim, x0: np.ndarray) -> None:
+        q = sim.qpos[:, self._root_qpos : self._root_qpos + 7]
+        q[:, 0:2] = x0[:, 0:2]
+        half = x0[:, 2] / 2
+        q[:, 3] = np.cos(half)
+        q[:, 4:6] = 0.0
+        q[:, 6] = np.sin(half)
