@@ -4,7 +4,7 @@
      The control state (x, y, heading) is the pose of the axle centre, the chassis frame. -->
 <mujoco model="unicycle">
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.002" integrator="implicitfast"/>
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
   <visual>
     <global offwidth="1280" offheight="720"/>
@@ -19,14 +19,17 @@
 
   <default>
     <geom friction="1.0 0.005 0.0001"/>
+    <!-- The tyre is an ellipsoid (radius .05 m, half-width .012 m): like a real tyre's
+         crown it touches the floor at one point, where a flat cylinder's rim would scrub
+         in every turn. -->
     <default class="wheel">
-      <geom type="cylinder" size=".05 .012" zaxis="0 1 0" material="wheel" mass=".25"/>
+      <geom type="ellipsoid" size=".05 .012 .05" material="wheel" mass=".25"/>
       <joint type="hinge" axis="0 1 0" damping=".001"/>
     </default>
     <!-- Velocity servo on the wheel: ctrlrange is the wheel-speed limit (rad/s),
          forcerange the motor torque limit (N m). -->
     <default class="motor">
-      <velocity kv="0.6" ctrlrange="-20 20" forcerange="-1.2 1.2"/>
+      <velocity kv="0.6" ctrlrange="-20 20" forcerange="-0.3 0.3"/>
     </default>
   </default>
 
