@@ -1,11 +1,14 @@
 """Null-space avoidance (NSA): IKC plus a term that keeps lambda out of the null space of J+.
 
-    u = J+ (kK lambda + kN gamma w - f),   w = (lambda x t') / |lambda x t'|,
+    u = J+ (kK lambda + kN gamma w - f),    w = (lambda x t) / |lambda x t|,
+    gamma = |lambda| sat(t^T lambda / (delta |lambda|)),    sat = clip to [-1, 1].
 
-t' is the null direction t of J+ oriented so that t'^T lambda >= 0, and gamma = |lambda|.
-w is orthogonal to lambda and to t, so it lies in range(J) and the NSA term leaves
-Vdot = -kK lambda^T J J+ lambda unchanged; yet it turns the state so that lambda cannot
-settle in the null space. docs/method.md derives these choices; the tests check them.
+t is the unit null direction of J+. w is orthogonal to lambda and to t, so it lies in
+range(J) and the NSA term leaves Vdot = -kK lambda^T J J+ lambda unchanged; yet it turns
+the state so that lambda cannot settle in the null space. The factor sat(.) orients t
+towards lambda (flipping t flips both it and w, so the command does not depend on the sign
+the SVD gives t) and fades the term out, continuously, where lambda has no null component
+and IKC alone makes progress. docs/method.md derives these choices; the tests check them.
 """
 
 from __future__ import annotations
@@ -24,7 +27,9 @@ def avoidance_direction(lam: np.ndarray, t: np.ndarray) -> np.ndarray:
         raise ValueError(
             f"NSA with the cross product needs a 3-D state; this one is {lam.shape[-1]}-D"
         )
-    return np.cross(lam, t)
+    a, b = lam.T, t.T  # written out: np.cross costs three times as much on small batches
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]], axis=-1)
 
 
 def range_direction(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
@@ -36,41 +41,47 @@ def range_direction(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
     return p / np.linalg.norm(p, axis=-1, keepdims=True)
 
 
+def avoidance_term(lam, t, J, J_pinv, orient_band: float, switch_angle: float) -> np.ndarray:
+    """gamma w (B, n), the NSA term before J+, for lambda (B, n) and unit null directions t.
+
+    Within `switch_angle` of lambda || t, where lambda x t vanishes and w is undefined, w
+    switches to `range_direction`: orthogonal to t, hence to lambda, and in range(J).
+    """
+    c = avoidance_direction(lam, t)
+    c_norm = np.linalg.norm(c, axis=-1)
+    lam_norm = np.linalg.norm(lam, axis=-1)
+    trapped = c_norm <= np.sin(switch_angle) * lam_norm
+    along = np.einsum("bi,bi->b", t, lam)
+    orient = np.clip(along / (orient_band * np.where(trapped, 1.0, lam_norm)), -1.0, 1.0)
+    w = c * (orient / np.where(trapped, 1.0, c_norm))[:, None]
+    if trapped.any():
+        w[trapped] = range_direction(J[trapped], J_pinv[trapped])
+        w[lam_norm == 0] = 0.0
+    return lam_norm[:, None] * w
+
+
 @dataclass(frozen=True)
 class NSA(Controller):
-    """`kN` scales the avoidance term; within `switch_angle` (rad) of lambda || t, where
-    lambda x t vanishes, w switches to a fixed direction of range(J)."""
+    """`kN` scales the avoidance term; `orient_band` is delta, the width (relative to
+    |lambda|) of null component over which the term fades in; `switch_angle` (rad) is how
+    close to lambda || t the escape switch takes over."""
 
     kN: float = 3.0
+    orient_band: float = 0.1
     switch_angle: float = 1e-9
-    orient_width: float = 1e-9
 
     name = "nsa"
 
     def __post_init__(self):
         super().__post_init__()
-        if self.kN <= 0 or not 0 < self.switch_angle < np.pi / 2:
-            raise ValueError(f"{self.name}: need kN > 0 and 0 < switch_angle < pi/2")
-
-    def avoidance(self, lam: np.ndarray, J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
-        """gamma w (B, n): the avoidance term before J+, invariant to the sign of t."""
-        t = null_direction(J, J_pinv)
-        c = avoidance_direction(lam, t)
-        c_norm = np.linalg.norm(c, axis=-1)
-        lam_norm = np.linalg.norm(lam, axis=-1)
-        trapped = c_norm <= np.sin(self.switch_angle) * lam_norm
-        # Orient t towards lambda: sign(t^T lambda) cancels the arbitrary sign of t. On
-        # t^T lambda = 0, lambda lies in range(J), no orientation is preferred and the term
-        # is off (sign 0), so that the command stays unique.
-        along = np.einsum("bi,bi->b", t, lam)
-        orient = np.clip(along / (self.orient_width * np.maximum(lam_norm, 1e-300)), -1, 1)
-        w = c * (orient / np.where(trapped, 1.0, c_norm))[:, None]
-        if trapped.any():
-            w[trapped] = range_direction(J[trapped], J_pinv[trapped])
-            w[lam_norm == 0] = 0.0
-        return lam_norm[:, None] * w
+        if not (self.kN > 0 and 0 < self.orient_band <= 1 and 0 < self.switch_angle < np.pi / 2):
+            raise ValueError(
+                f"{self.name}: need kN > 0, 0 < orient_band <= 1, 0 < switch_angle < pi/2"
+            )
 
     def command(self, e: np.ndarray, J: np.ndarray, f: np.ndarray) -> np.ndarray:
         lam = self.lam(e)
         J_pinv = left_pinv(J)
-        return bmv(J_pinv, self.kK * lam + self.kN * self.avoidance(lam, J, J_pinv) - f)
+        term = avoidance_term(lam, null_direction(J, J_pinv), J, J_pinv,
+                              self.orient_band, self.switch_angle)
+        return bmv(J_pinv, self.kK * lam + self.kN * term - f)

@@ -108,6 +108,11 @@ class System:
         """
         raise NotImplementedError
 
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """J(x) (B, n, m) for systems whose J depends on the control state alone; the
+        kinematic twin (nsa.kinematic) needs it. Others read J from the simulation."""
+        raise NotImplementedError(f"{self.name}: J depends on more than the state")
+
     def error(self, target: np.ndarray, x: np.ndarray) -> np.ndarray:
         """e = x_d (-) x: the difference, with angular components wrapped."""
         e = np.asarray(target) - x

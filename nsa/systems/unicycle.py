@@ -14,7 +14,7 @@ from nsa.systems.base import Measure, Observation, System
 
 def yaw_of_quat(q: np.ndarray) -> np.ndarray:
     """Heading (rotation about world z) of unit quaternions (..., 4) in MuJoCo's w, x, y, z."""
-    w, x, y, z = np.moveaxis(q, -1, 0)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
@@ -44,14 +44,17 @@ class Unicycle(System):
 
     def observe(self, sim) -> Observation:
         q = sim.qpos[:, self._root_qpos : self._root_qpos + 7]
-        heading = yaw_of_quat(q[:, 3:7])
-        x = np.stack([q[:, 0], q[:, 1], heading], axis=1)
-        B = len(x)
-        J = np.zeros((B, 3, 2))
-        J[:, 0, 0] = np.cos(heading)
-        J[:, 1, 0] = np.sin(heading)
+        x = np.stack([q[:, 0], q[:, 1], yaw_of_quat(q[:, 3:7])], axis=1)
+        return Observation(x, self.jacobian(x), np.zeros_like(x))
+
+    @staticmethod
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        """J(x) (B, 3, 2) of the ideal unicycle: v along the heading, omega turns it."""
+        J = np.zeros((len(x), 3, 2))
+        J[:, 0, 0] = np.cos(x[:, 2])
+        J[:, 1, 0] = np.sin(x[:, 2])
         J[:, 2, 1] = 1.0
-        return Observation(x, J, np.zeros((B, 3)))
+        return J
 
     def null_space_line(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # With the heading at the target, J+ annihilates the sideways direction
