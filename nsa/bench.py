@@ -67,6 +67,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=0, help="simulation threads (0: all CPUs)")
     p.add_argument("--record-mb", type=float, default=64.0,
                    help="memory bound of the recorded trajectories")
+    p.add_argument("--render", type=int, default=0, metavar="K",
+                   help="after the sweep, render videos of its K most telling runs")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -207,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
         system, bench = configure(args)
         if not args.grid:
             raise UsageError("nothing to do: pass --grid to sweep the benchmark's grid")
+        if args.render < 0:
+            raise UsageError(f"--render needs K >= 0, got {args.render}")
         out = args.out or Path("runs") / system.name
         results.check_writable(out)
     except (UsageError, GridError, ValueError, PermissionError) as err:
@@ -217,13 +221,30 @@ def main(argv: list[str] | None = None) -> int:
     summary, initial, rollouts = sweep(system, bench, threads=args.threads,
                                        record_mb=args.record_mb, progress=not args.quiet)
     wall = time.perf_counter() - start
-    results.write(out, summary, initial, rollouts)
     command = results.command_line()
+    summary["command"] = command
+    results.write(out, summary, initial, rollouts)
     write_figures(out, system, summary)
     (out / "report.md").write_text(report(summary, command))
     print(table(summary))
     print(f"\n{len(initial)} points x {len(rollouts)} controllers in {wall:.1f} s; "
           f"results in {out}/")
+    if args.render:
+        return render_after(out, args.render, system.name)
+    return 0
+
+
+def render_after(out: Path, k: int, system_name: str) -> int:
+    """Videos of a finished sweep, as a separate step: the results are already written, so a
+    failure here loses nothing; it is reported in one line, exit code 3."""
+    try:
+        from nsa.render import render_sweep  # OpenGL is loaded only when asked for
+
+        paths = render_sweep(out, k, system_name)
+    except Exception as err:  # any rendering failure; the sweep's results stand
+        print(f"nsa.bench: rendering failed, results kept in {out}/: {err}", file=sys.stderr)
+        return 3
+    print(f"{len(paths)} videos in {out / 'videos'}/")
     return 0
 
 

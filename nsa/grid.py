@@ -39,9 +39,10 @@ class Axis:
         try:
             if len(parts) != 3:
                 raise ValueError
-            return cls(float(parts[0]), float(parts[1]), int(parts[2]))
+            lo, hi, num = float(parts[0]), float(parts[1]), int(parts[2])
         except ValueError:
             raise GridError(f"an axis is MIN:MAX:NUM with numbers, got {text!r}") from None
+        return cls(lo, hi, num)
 
 
 @dataclass(frozen=True)

@@ -53,3 +53,37 @@ def trajectory_figure(path: Path, **kwargs) -> None:
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def panels_figure(path: Path, draw, panels: list[dict], xlabel: str, ylabel: str,
+                  title: str | None = None) -> None:
+    """One square panel per entry of `panels`, each drawn by `draw(ax, **entry)`."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 5.5), dpi=110,
+                             squeeze=False)
+    for ax, panel in zip(axes[0], panels):
+        draw(ax, **panel)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        # Below the axes: a legend inside would hide states at the grid's corners.
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def convergence_map(ax, initial: np.ndarray, time: np.ndarray, converged: np.ndarray,
+                    diverged: np.ndarray, vmax: float, title: str) -> None:
+    """Initial states (N, 2) coloured by time to converge; the others marked apart, so that
+    "not converged" never reads as "slow"."""
+    s = max(8.0, 6000.0 / len(initial))
+    trapped = ~converged & ~diverged
+    sc = ax.scatter(initial[converged, 0], initial[converged, 1], c=time[converged],
+                    cmap="viridis", vmin=0.0, vmax=vmax, marker="s", s=s)
+    ax.scatter(initial[trapped, 0], initial[trapped, 1], marker="x", color="tab:red",
+               s=s * 0.6, label=f"not converged ({trapped.sum()})")
+    ax.scatter(initial[diverged, 0], initial[diverged, 1], marker="^", color="k",
+               s=s * 0.6, label=f"diverged ({diverged.sum()})")
+    ax.figure.colorbar(sc, ax=ax, shrink=0.8, label="time to converge [s]")
+    ax.set_title(title)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass
+from typing import Callable
 
 import mujoco
 import mujoco.batch
@@ -56,11 +57,13 @@ def rollout(
     nthread: int = 0,
     progress: bool = True,
     desc: str | None = None,
+    observer: Callable[[int, mujoco.batch.Batch], None] | None = None,
 ) -> Rollout:
     """Run `controller` on `system` from every row of x0 (B, n) for `horizon` seconds.
 
     States are recorded every few steps: at most `record_samples` per simulation and at
-    most `record_mb` megabytes in all, whichever is coarser.
+    most `record_mb` megabytes in all, whichever is coarser. `observer(k, batch)`, if given,
+    sees the batch after every step k (k = 0 before the first), e.g. to render frames.
     """
     if horizon <= 0:
         raise ValueError(f"horizon must be positive, got {horizon}")
@@ -86,11 +89,12 @@ def rollout(
                          [-np.inf, np.inf])
     force_limit = np.where(model.actuator_forcelimited[:, None], model.actuator_forcerange,
                            [-np.inf, np.inf])
-    warnings = batch.warning[:, :, 1].sum(axis=1)
+    warnings = batch.warning[:, :, 1].sum(axis=1)  # zero after the reset: any is a failure
 
     tracker = Tracker(B, tolerance, system.dt)
-    diverged = np.zeros(B, dtype=bool)
-    alive_ids, n_diverged = None, 0  # None: all, the fast path of Batch.step
+    diverged = warnings > 0
+    n_diverged = diverged.sum()
+    alive_ids = np.flatnonzero(~diverged) if n_diverged else None  # None: all, fast path
 
     bar = tqdm(total=steps, desc=desc or controller.name, disable=not progress,
                file=sys.stderr, mininterval=0.5, unit="step")
@@ -99,6 +103,8 @@ def rollout(
         e = system.error(target, obs.x)
         measured = system.measure(e)
         tracker.observe(k, measured)
+        if observer is not None:
+            observer(k, batch)
         if k % every == 0:
             trajectory[:, k // every] = obs.x
         if k == steps or n_diverged == B:

@@ -1,0 +1,134 @@
+"""The unicycle model and the closed loop under MuJoCo physics."""
+
+import mujoco
+import mujoco.batch
+import numpy as np
+import pytest
+
+from nsa.rollout import limit_controls, rollout
+from nsa.spec import default_benchmark_path, load_benchmark
+from nsa.systems import Unicycle, single
+
+TARGET = np.array([0.0, 0.0, np.pi / 3])
+TOL = np.array([0.01, 1.0])
+# The controllers with the benchmark's own gains.
+CONTROLLERS = load_benchmark(default_benchmark_path("unicycle")).build_controllers()
+IKC, NSA = CONTROLLERS["ikc"], CONTROLLERS["nsa"]
+
+
+@pytest.fixture(scope="module")
+def uni():
+    return Unicycle()
+
+
+def test_geometry_and_limits_come_from_the_model(uni):
+    m = uni.model
+    assert uni.wheel_radius == pytest.approx(m.geom("left_wheel").size[0])
+    assert uni.track == pytest.approx(abs(m.body("left_wheel").pos[1] - m.body("right_wheel").pos[1]))
+    assert uni.dt == pytest.approx(0.002)
+    assert m.actuator_ctrllimited.all() and m.actuator_forcelimited.all()
+    # Forward speed v drives both wheels at v / r; yaw rate turns them in opposition.
+    wheels = uni.actuator_controls(np.array([[0.5, 0.0], [0.0, 1.0]]))
+    np.testing.assert_allclose(wheels[0], 0.5 / uni.wheel_radius)
+    assert wheels[1, 0] == pytest.approx(-wheels[1, 1])
+
+
+def test_set_state_and_observe_round_trip(uni):
+    d = mujoco.MjData(uni.model)
+    x0 = np.array([[0.3, -1.2, 2.5]])
+    uni.set_state(single(d), x0)
+    mujoco.mj_forward(uni.model, d)
+    np.testing.assert_allclose(uni.observe(single(d)).x, x0, atol=1e-12)
+
+
+@pytest.mark.parametrize("u", [(0.4, 0.0), (0.0, 1.5), (0.3, -0.8)])
+def test_jacobian_matches_simulated_motion(uni, u):
+    """Hold u until the wheel servos settle, then compare the state's rate of change over
+    one step with J(x) u: the contact, not the code, has to make the robot a unicycle."""
+    m, d = uni.model, mujoco.MjData(uni.model)
+    uni.set_state(single(d), np.array([[0.0, 0.0, 0.7]]))
+    mujoco.mj_forward(m, d)
+    d.ctrl[:] = uni.actuator_controls(np.array([u]))[0]
+    mujoco.mj_step(m, d, nstep=500)
+    obs = uni.observe(single(d))
+    x_before = obs.x.copy()
+    mujoco.mj_step(m, d, nstep=25)
+    x_after = uni.observe(single(d)).x
+    rate = uni.error(x_after, x_before)[0] / (25 * uni.dt)  # wrapped difference
+    predicted = obs.J[0] @ np.array(u)
+    np.testing.assert_allclose(rate, predicted, atol=0.03 * np.abs(u).max())
+
+
+def test_limit_controls_keeps_direction_and_range():
+    rng = np.random.default_rng(1)
+    ctrl = rng.normal(scale=40, size=(500, 2))
+    ranges = np.array([[-20.0, 20.0], [-10.0, 30.0]])
+    out, scaled = limit_controls(ctrl, ranges)
+    assert (out >= ranges[:, 0] - 1e-12).all() and (out <= ranges[:, 1] + 1e-12).all()
+    cross = out[:, 0] * ctrl[:, 1] - out[:, 1] * ctrl[:, 0]
+    np.testing.assert_allclose(cross, 0.0, atol=1e-9)
+    assert scaled.any() and not scaled.all()
+    np.testing.assert_array_equal(out[~scaled], ctrl[~scaled])
+
+
+def _run_recording(uni, controller, x0, horizon):
+    seen = {"ctrl": [], "force": [], "qvel": [], "x": []}
+
+    def observer(k, batch):
+        seen["ctrl"].append(batch.ctrl.copy())
+        seen["force"].append(batch.actuator_force.copy())
+        seen["qvel"].append(batch.qvel[:, :6].copy())
+        seen["x"].append(uni.observe(batch).x)
+
+    r = rollout(uni, controller, x0, TARGET, horizon, TOL, progress=False, observer=observer)
+    return r, {k: np.array(v) for k, v in seen.items()}
+
+
+def test_actuator_limits_honoured_and_no_side_slip(uni):
+    """Far starts make NSA saturate; every command stays in ctrlrange, every torque in
+    forcerange, and the axle centre slips sideways at most 2.5 cm/s (mean below 5 mm/s)."""
+    x0 = np.array([[2.0, 2.0, np.pi / 2], [-2.0, 0.5, np.pi / 2], [0.5, -1.5, -2.0]])
+    r, seen = _run_recording(uni, NSA, x0, 4.0)
+    lo, hi = uni.model.actuator_ctrlrange.T
+    assert (seen["ctrl"] >= lo - 1e-12).all() and (seen["ctrl"] <= hi + 1e-12).all()
+    flo, fhi = uni.model.actuator_forcerange.T
+    assert (seen["force"] >= flo - 1e-12).all() and (seen["force"] <= fhi + 1e-12).all()
+    assert r.records["saturation"].min() > 0  # the limits were reached, not just respected
+    heading = seen["x"][..., 2]
+    lateral = -np.sin(heading) * seen["qvel"][..., 0] + np.cos(heading) * seen["qvel"][..., 1]
+    assert np.abs(lateral).max() < 0.025
+    assert np.abs(lateral).mean() < 0.005
+
+
+def test_rollout_is_deterministic(uni):
+    x0 = np.array([[1.0, -1.0, np.pi / 2], [-1.5, 1.5, np.pi / 2]])
+    a = rollout(uni, NSA, x0, TARGET, 2.0, TOL, progress=False)
+    b = rollout(uni, NSA, x0, TARGET, 2.0, TOL, progress=False)
+    np.testing.assert_array_equal(a.trajectory, b.trajectory)
+    for key in a.records:
+        np.testing.assert_array_equal(a.records[key], b.records[key])
+
+
+def test_diverged_simulation_is_marked_and_the_rest_go_on(uni):
+    """A non-finite initial state makes MuJoCo warn and reset that simulation; it is
+    marked diverged and never converged, and its neighbours run as they would alone."""
+    good = np.array([[0.5, 0.5, np.pi / 2], [-0.5, 0.3, np.pi / 2]])
+    x0 = np.vstack([good[:1], [[np.nan, 0.0, 0.0]], good[1:]])
+    r = rollout(uni, NSA, x0, TARGET, 20.0, TOL, progress=False)
+    alone = rollout(uni, NSA, good, TARGET, 20.0, TOL, progress=False)
+    np.testing.assert_array_equal(r.records["diverged"], [False, True, False])
+    assert not r.records["converged"][1]
+    np.testing.assert_array_equal(r.records["converged"][[0, 2]], alone.records["converged"])
+    assert alone.records["converged"].all()
+    np.testing.assert_array_equal(r.trajectory[[0, 2]], alone.trajectory)
+
+
+def test_ikc_stalls_on_the_null_space_line_and_nsa_reaches_the_goal(uni):
+    x0 = np.array([[1.0, 1.0, np.pi / 2], [-1.5, 0.5, np.pi / 2], [1.5, -1.0, np.pi / 2]])
+    ikc = rollout(uni, IKC, x0, TARGET, 30.0, TOL, progress=False)
+    nsa = rollout(uni, NSA, x0, TARGET, 30.0, TOL, progress=False)
+    assert not ikc.records["converged"].any()
+    assert nsa.records["converged"].all()
+    point, direction = uni.null_space_line(TARGET)
+    d = ikc.records["final_state"][:, :2] - point
+    assert np.abs(d[:, 0] * direction[1] - d[:, 1] * direction[0]).max() < 0.02
