@@ -26,7 +26,7 @@ class UsageError(Exception):
     """Bad input: reported in one line, exit code 2."""
 
 
-class _Parser(argparse.ArgumentParser):
+class OneLineParser(argparse.ArgumentParser):
     def error(self, message):  # one line, not argparse's usage block
         raise UsageError(message)
 
@@ -49,7 +49,7 @@ def _float(text: str) -> float:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m nsa.bench", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="python -m nsa.bench", description=__doc__.splitlines()[0])
     p.add_argument("system", help=f"one of: {', '.join(sorted(SYSTEMS))}")
     p.add_argument("--grid", action="store_true", help="sweep the benchmark's grid")
     p.add_argument("--spec", type=Path, help="benchmark file (default benchmarks/SYSTEM.toml)")
@@ -166,7 +166,8 @@ def report(summary: dict, command: str) -> str:
     lines = [
         f"# {summary['system']}: convergence over {next(iter(summary['controllers'].values()))['n']} initial states",
         "",
-        f"Made by `{command}` from this folder's `summary.json`.",
+        f"The sweep `{command}` wrote this folder; this page is rendered from its "
+        "`summary.json`.",
         "",
         f"- target: {b['target']}; horizon {b['horizon']} s; tolerances {b['tolerance']} "
         f"({summary['units']}), held to the end of the horizon",

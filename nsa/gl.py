@@ -20,6 +20,8 @@ _failure: str | None = None  # why the requested back end did not load, if it di
 def import_mujoco() -> types.ModuleType:
     """The mujoco module, imported with OpenGL disabled if the requested back end fails."""
     global _failure
+    # Headless by default: mujoco reads MUJOCO_GL once, at its import, which this is.
+    os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         import mujoco
     except Exception as err:  # anything the GL back end raised while mujoco imported it
@@ -28,10 +30,7 @@ def import_mujoco() -> types.ModuleType:
         try:
             import mujoco
         finally:  # child processes see what the user set
-            if wanted is None:
-                del os.environ["MUJOCO_GL"]
-            else:
-                os.environ["MUJOCO_GL"] = wanted
+            os.environ["MUJOCO_GL"] = wanted
         _failure = f"MUJOCO_GL={wanted!r} did not load: {type(err).__name__}: {err}"
     return mujoco
 

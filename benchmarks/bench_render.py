@@ -1,0 +1,61 @@
+"""Rendering speed: frames per second at the default size, by stage.
+
+    python benchmarks/bench_render.py [--frames 150] [--width 640 --height 480]
+
+Records a run of NSA on the unicycle once, then times drawing its frames (scene, ghost,
+trail, OpenGL render, caption), and encoding them to H.264. Which OpenGL is used comes from
+MUJOCO_GL (default egl); on a machine without a GPU that is Mesa's software renderer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from nsa import video
+from nsa.spec import default_benchmark_path, load_benchmark
+from nsa.systems import get_system
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--frames", type=int, default=150)
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=480)
+    args = p.parse_args()
+
+    system = get_system("unicycle")()
+    bench = load_benchmark(default_benchmark_path("unicycle"))
+    target, fps = bench.target_state(system), 30.0
+    start = time.perf_counter()
+    rec = video.record(system, bench.build_controllers()["nsa"],
+                       bench.initial_states(system)[0], target, (args.frames - 1) / fps,
+                       bench.tolerances(system), fps)
+    t_record = time.perf_counter() - start
+    renderer = video.open_renderer(system.model, args.width, args.height)
+
+    start = time.perf_counter()
+    frames = list(video.frames([rec], system, target, renderer))
+    t_draw = time.perf_counter() - start
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        video.write(Path(tmp) / "bench.mp4", frames, fps)
+        t_encode = time.perf_counter() - start
+    renderer.close()
+
+    n = len(frames)
+    print(f"MUJOCO_GL={os.environ['MUJOCO_GL']}, {args.width}x{args.height}, {n} frames "
+          f"({n / fps:.1f} s of simulated time), {os.cpu_count()} CPUs")
+    print(f"  simulate and record: {t_record:6.2f} s")
+    print(f"  draw:                {t_draw:6.2f} s  {n / t_draw:7.1f} frames/s")
+    print(f"  encode (H.264):      {t_encode:6.2f} s  {n / t_encode:7.1f} frames/s")
+    print(f"  draw + encode:                  {n / (t_draw + t_encode):7.1f} frames/s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,186 @@
+"""Regenerate results/figures/ from committed sweep results, without simulating anything.
+
+    python scripts/reproduce_figures.py [--results results] [--out results/figures]
+
+One figure in the spirit of each of the seed paper's Figs. 1-5, drawn from
+RESULTS/SYSTEM/{summary.json, points.json, trajectories.npz} as `python -m nsa.bench SYSTEM
+--grid --out RESULTS/SYSTEM` writes them, and a convergence map per system with results.
+Figures of systems that are not implemented yet are skipped with a message; README.md in
+the output folder lists every figure, what it shows and the commands that made it. Exit
+code 1 if an implemented system's results are missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from nsa import plots, results
+from nsa.systems import SYSTEMS, System
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Figure:
+    name: str
+    system: str  # its registered name, once its issue is done
+    controllers: tuple[str, ...]  # one panel each
+    shows: str
+    issue: str  # the issue that brings the system
+
+
+FIGURES = (
+    Figure("fig1", "unicycle", ("ikc",), "IKC on the unicycle: the paths stall on the "
+           "null-space line of J+ at the target", "unicycle"),
+    Figure("fig2", "unicycle", ("nsa",), "NSA on the unicycle: the paths leave the "
+           "null-space line and reach the target", "unicycle"),
+    Figure("fig3", "underwater", ("ikc", "nsa"), "underwater vehicle with drift: IKC and "
+           "NSA paths in the plane", "underwater vehicle"),
+    Figure("fig4", "example7d", ("nsa_qp",), "the 7-D example with NSA-QP: paths in the "
+           "first two state components", "7-D example"),
+    Figure("fig5", "skew4d", ("ikc", "nsa"), "the 4-D skew-symmetric example: paths in "
+           "the first two state components", "4-D skew-symmetric example"),
+)
+
+
+class Missing(Exception):
+    """Results that an implemented system's figure needs are not there."""
+
+
+@dataclass
+class Sweep:
+    """One system's committed results, read once."""
+
+    system: System
+    summary: dict
+    points: dict
+    trajectories: dict[str, np.ndarray]
+    command: str  # the bench command that made them
+
+    @classmethod
+    def read(cls, folder: Path, system: System) -> "Sweep":
+        if not (folder / "summary.json").exists():
+            raise Missing(f"no results in {folder}: run `python -m nsa.bench "
+                          f"{system.name} --grid --out {folder}`")
+        summary = results.read_summary(folder)
+        command = summary.get("command")
+        report = folder / "report.md"
+        if command is None and report.exists():  # results written before summary had it
+            made = re.search(r"Made by `([^`]+)`", report.read_text())
+            command = made.group(1) if made else None
+        return cls(system, summary, results.read_points(folder),
+                   results.read_trajectories(folder),
+                   command or f"(see {folder}/summary.json)")
+
+    def target(self) -> np.ndarray:
+        """In file units, as the trajectories are plotted."""
+        t = self.summary["benchmark"]["target"]
+        return np.array([t[s] for s in self.system.state_names])
+
+    def label(self, i: int) -> str:
+        return self.system.state_names[i] + (" [deg]" if self.system.angular[i] else "")
+
+
+def trajectory_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
+    """The figure's controllers' paths in the plane of the first two state components."""
+    target = sweep.target()
+    line = sweep.system.null_space_line(sweep.system.to_internal(target))
+    panels = []
+    for c in fig.controllers:
+        if c not in sweep.trajectories:
+            raise Missing(f"{fig.name}: no {c} results for {fig.system}; run its sweep "
+                          f"with --controllers {','.join(fig.controllers)}")
+        s = sweep.summary["controllers"][c]
+        panels.append(dict(trajectory=sweep.trajectories[c], target=target,
+                           converged=sweep.points["controllers"][c]["converged"],
+                           null_line=line, title=f"{fig.system}: {c}, "
+                           f"{100 * s['converged_fraction']:.1f}% of {s['n']} converged"))
+    path = out / f"{fig.name}_{fig.system}.png"
+    plots.panels_figure(path, plots.plane_trajectories, panels, sweep.label(0), sweep.label(1))
+    return path
+
+
+def convergence_figure(sweep: Sweep, out: Path) -> Path:
+    """The grid of initial states coloured by time to converge, one panel per controller."""
+    names = sweep.system.state_names
+    swept = [names.index(k) for k, v in sweep.summary["grid"]["components"].items()
+             if isinstance(v, dict)]
+    axes = (swept + [i for i in range(len(names)) if i not in swept])[:2]
+    horizon = sweep.summary["benchmark"]["horizon"]
+    panels = []
+    for c, rec in sweep.points["controllers"].items():
+        panels.append(dict(initial=sweep.points["initial"][:, axes],
+                           time=rec["time_to_converge"], converged=rec["converged"],
+                           diverged=rec["diverged"], vmax=horizon,
+                           title=f"{sweep.system.name}: {c}"))
+    path = out / f"convergence_{sweep.system.name}.png"
+    plots.panels_figure(path, plots.convergence_map, panels, sweep.label(axes[0]),
+                        sweep.label(axes[1]))
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--results", type=Path, default=Path("results"),
+                   help="folder of RESULTS/SYSTEM sweep results (default results)")
+    p.add_argument("--out", type=Path, help="figure folder (default RESULTS/figures)")
+    args = p.parse_args(argv)
+    out = args.out or args.results / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    me = " ".join(["python scripts/reproduce_figures.py", *(argv or sys.argv[1:])])
+
+    sweeps: dict[str, Sweep | Missing] = {}
+    for name, cls in SYSTEMS.items():
+        try:
+            sweeps[name] = Sweep.read(args.results / name, cls())
+        except Missing as err:
+            sweeps[name] = err
+
+    rows, failed = [], False
+
+    def made(sweep: Sweep) -> str:
+        return f"`{me}` from the results of `{sweep.command}`"
+
+    for fig in FIGURES:
+        sweep = sweeps.get(fig.system)
+        if sweep is None:
+            print(f"{fig.name}: skipped, waits for the {fig.issue} issue")
+            rows.append((fig.name, fig.shows, f"waits for the {fig.issue} issue"))
+            continue
+        try:
+            if isinstance(sweep, Missing):
+                raise sweep
+            path = trajectory_figure(fig, sweep, out)
+        except Missing as err:
+            print(f"{fig.name}: error: {err}", file=sys.stderr)
+            rows.append((fig.name, fig.shows, f"missing: {err}"))
+            failed = True
+            continue
+        print(f"{fig.name}: {path}")
+        rows.append((f"[{fig.name}]({path.name})", fig.shows, made(sweep)))
+    for name, sweep in sweeps.items():
+        if isinstance(sweep, Sweep):
+            path = convergence_figure(sweep, out)
+            print(f"convergence map: {path}")
+            rows.append((f"[convergence, {name}]({path.name})", f"{name}: the grid of "
+                         "initial states coloured by time to converge, per controller; "
+                         "red x: not converged, black triangle: diverged", made(sweep)))
+
+    table = ["| figure | what it shows | made by |", "|---|---|---|"]
+    table += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    (out / "README.md").write_text(
+        "# Figures\n\nIn the spirit of the seed paper's Figs. 1-5, drawn from the committed "
+        f"sweep results by `{me}` (generated: edit the script, not this file).\n\n"
+        + "\n".join(table) + "\n")
+    print(f"index: {out / 'README.md'}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,88 @@
+"""Rendering: real MuJoCo, real OpenGL (EGL; Mesa's software GL on a CPU-only machine).
+
+The CLI runs as a subprocess, so that the OpenGL back end is chosen from a clean
+environment and not by whatever imported mujoco first in this test process.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args: str, gl: str | None = "egl", timeout: float = 120):
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    if gl is not None:
+        env["MUJOCO_GL"] = gl
+    return subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
+    """0.5 s of IKC beside NSA at 10 fps in two 64x48 panels: frames at t = 0, 0.1 .. 0.5.
+    MUJOCO_GL unset: EGL is the default."""
+    out = tmp_path_factory.mktemp("render") / "clip.mp4"
+    proc = run("-m", "nsa.render", "unicycle", "--side-by-side", "--horizon", "0.5",
+               "--fps", "10", "--width", "64", "--height", "48", "--out", str(out), gl=None)
+    return out, proc
+
+
+def test_clip_is_written(clip):
+    out, proc = clip
+    assert proc.returncode == 0, proc.stderr
+    assert out.stat().st_size > 0
+    assert "6 frames, 128x48" in proc.stdout
+
+
+def test_clip_decodes_with_the_right_frames(clip):
+    from nsa import video
+
+    out, proc = clip
+    assert proc.returncode == 0, proc.stderr
+    frames = video.read(out)
+    assert frames.shape == (6, 48, 128, 3)
+    assert all(f.std() > 10 for f in frames), "a frame is blank"
+    # Below the caption only the scene changes: the robots move and their paths grow.
+    scene = frames[:, 24:].astype(float)
+    assert np.abs(scene[-1] - scene[0]).mean() > 0.5
+    assert np.abs(scene[1:] - scene[:-1]).mean(axis=(1, 2, 3)).min() > 0.05
+
+
+def test_a_bad_gl_back_end_is_reported_not_raised(tmp_path):
+    proc = run("-m", "nsa.render", "unicycle", "--controller", "nsa", "--horizon", "0.1",
+               "--out", str(tmp_path / "x.mp4"), gl="bogus")
+    assert proc.returncode not in (0, 2)
+    assert "Traceback" not in proc.stderr
+    assert all(b in proc.stderr for b in ("egl", "osmesa", "glfw"))
+    assert not (tmp_path / "x.mp4").exists()
+
+
+@pytest.mark.parametrize("args", [
+    ["nosuchsystem", "--controller", "nsa"],
+    ["unicycle", "--controller", "nsa", "--x0", "1,2"],
+    ["unicycle", "--controller", "nsa", "--x0=a,b,c"],
+    ["unicycle", "--controller", "nosuch"],
+    ["unicycle", "--controller", "nsa", "--width", "63"],
+    ["unicycle"],
+])
+def test_bad_input_is_one_line_and_exit_2(args, capsys):
+    from nsa.render import main  # in process, for speed: bad input never reaches OpenGL
+
+    assert main(args) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("nsa.render: error: "), lines
+
+
+def test_a_sweep_needs_no_gl(tmp_path):
+    proc = run("-m", "nsa.bench", "unicycle", "--grid", "--size", "2", "--horizon", "0.1",
+               "--quiet", "--out", str(tmp_path), gl="bogus")
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "summary.json").exists()
