@@ -86,3 +86,20 @@ def test_a_sweep_needs_no_gl(tmp_path):
                "--quiet", "--out", str(tmp_path), gl="bogus")
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "summary.json").exists()
+
+
+def test_bench_render_after_the_sweep(tmp_path):
+    proc = run("-m", "nsa.bench", "unicycle", "--grid", "--size", "2", "--horizon", "0.2",
+               "--quiet", "--render", "1", "--out", str(tmp_path), gl=None)
+    assert proc.returncode == 0, proc.stderr
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 0
+    assert (tmp_path / "videos" / "index.md").exists()
+
+
+def test_a_rendering_failure_keeps_the_sweep(tmp_path):
+    proc = run("-m", "nsa.bench", "unicycle", "--grid", "--size", "2", "--horizon", "0.2",
+               "--quiet", "--render", "1", "--out", str(tmp_path), gl="bogus")
+    assert proc.returncode == 3
+    assert "Traceback" not in proc.stderr and "results kept" in proc.stderr
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "points.json").exists()
