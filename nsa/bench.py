@@ -8,6 +8,7 @@ error and exit code 2.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -79,8 +80,8 @@ def configure(args: argparse.Namespace) -> tuple[System, Benchmark]:
     bench = load_benchmark(args.spec or default_benchmark_path(args.system))
     if bench.system != args.system:
         raise UsageError(f"{args.spec} is a benchmark of {bench.system!r}, not {args.system!r}")
-    if args.horizon is not None and not args.horizon > 0:
-        raise UsageError(f"--horizon must be positive, got {args.horizon}")
+    if args.horizon is not None and not (math.isfinite(args.horizon) and args.horizon > 0):
+        raise UsageError(f"--horizon must be positive and finite, got {args.horizon}")
     bench = bench.with_overrides(
         controllers=args.controllers.split(",") if args.controllers else None,
         size=args.size,
@@ -195,13 +196,14 @@ def write_figures(out: Path, system: System, summary: dict) -> None:
     target = np.array([summary["benchmark"]["target"][s] for s in system.state_names])
     line = system.null_space_line(system.to_internal(target))
     for name in summary["controllers"]:
-        plots.trajectory_figure(
-            out / f"trajectories_{name}.png",
-            trajectory=trajectories[name], target=target,
-            converged=points["controllers"][name]["converged"], null_line=line,
-            title=f"{system.name}: {name}, "
-                  f"{100 * summary['controllers'][name]['converged_fraction']:.1f}% converged",
-        )
+        plots.panels_figure(
+            out / f"trajectories_{name}.png", plots.plane_trajectories,
+            [dict(trajectory=trajectories[name], target=target,
+                  converged=points["controllers"][name]["converged"], null_line=line,
+                  title=f"{system.name}: {name}, "
+                        f"{100 * summary['controllers'][name]['converged_fraction']:.1f}% "
+                        "converged")],
+            xlabel=system.state_label(0), ylabel=system.state_label(1))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -212,6 +214,10 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError("nothing to do: pass --grid to sweep the benchmark's grid")
         if args.render < 0:
             raise UsageError(f"--render needs K >= 0, got {args.render}")
+        if args.threads < 0:
+            raise UsageError(f"--threads must be 0 (all CPUs) or more, got {args.threads}")
+        if not (math.isfinite(args.record_mb) and args.record_mb > 0):
+            raise UsageError(f"--record-mb must be positive and finite, got {args.record_mb}")
         out = args.out or Path("runs") / system.name
         results.check_writable(out)
     except (UsageError, GridError, ValueError, PermissionError) as err:
@@ -222,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     summary, initial, rollouts = sweep(system, bench, threads=args.threads,
                                        record_mb=args.record_mb, progress=not args.quiet)
     wall = time.perf_counter() - start
-    command = results.command_line()
+    command = results.command_line(sys.argv[1:] if argv is None else argv)
     summary["command"] = command
     results.write(out, summary, initial, rollouts)
     write_figures(out, system, summary)

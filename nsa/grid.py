@@ -67,10 +67,8 @@ class Grid:
                 raise GridError(f"grid value of {name} must be finite, got {value}")
         if self.samples is not None and self.samples < 1:
             raise GridError(f"samples must be at least 1, got {self.samples}")
-
-    @property
-    def swept(self) -> list[str]:
-        return [k for k, v in self.components.items() if isinstance(v, Axis)]
+        if self.seed < 0:
+            raise GridError(f"seed must be non-negative, got {self.seed}")
 
     def points(self, state_names: tuple[str, ...]) -> np.ndarray:
         """The initial states (B, n) in file units, lattice order: last swept axis fastest."""

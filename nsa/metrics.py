@@ -27,9 +27,9 @@ class Tracker:
         self.last_outside[outside] = k
 
     def actuate(self, saturated: np.ndarray, power: np.ndarray) -> None:
-        """One step's actuator saturation flags (B,) and mechanical power (B,)."""
+        """One step's actuator saturation flags (B,) and absolute mechanical power (B,)."""
         self.saturated_steps += saturated
-        self.effort += np.abs(power) * self.dt
+        self.effort += power * self.dt
         self.steps += 1
 
     def records(self, final_measured: np.ndarray, diverged: np.ndarray) -> dict[str, np.ndarray]:

@@ -44,17 +44,6 @@ def plane_trajectories(
     ax.grid(alpha=0.3)
 
 
-def trajectory_figure(path: Path, **kwargs) -> None:
-    fig, ax = plt.subplots(figsize=(6, 6), dpi=110)
-    plane_trajectories(ax, **kwargs)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-
-
 def panels_figure(path: Path, draw, panels: list[dict], xlabel: str, ylabel: str,
                   title: str | None = None) -> None:
     """One square panel per entry of `panels`, each drawn by `draw(ax, **entry)`."""

@@ -18,9 +18,9 @@ import numpy as np
 
 from nsa import video
 from nsa.bench import UsageError, OneLineParser, configure
-from nsa.control import CONTROLLERS
 from nsa.grid import GridError
 from nsa.results import check_writable, read_points, read_summary
+from nsa.spec import benchmark_from_dict
 from nsa.systems import SYSTEMS, System, get_system
 
 
@@ -64,8 +64,8 @@ def parse_state(text: str, system: System) -> np.ndarray:
 def _check(args, system: System, names: list[str]) -> None:
     if len(names) > 1 and not args.side_by_side:
         raise UsageError("several controllers need --side-by-side")
-    if not args.fps > 0:
-        raise UsageError(f"--fps must be positive, got {args.fps}")
+    if not 1 <= args.fps <= 240:  # what ffmpeg and players take
+        raise UsageError(f"--fps must be between 1 and 240, got {args.fps}")
     try:
         video.check_size(system.model, args.width, args.height)
     except ValueError as err:
@@ -160,18 +160,16 @@ def render_sweep(out_dir: Path, k: int, system_name: str, *, fps: float = 30.0,
         raise ValueError(f"{out_dir} holds results of {summary['system']!r}, "
                          f"not {system_name!r}")
     system = get_system(system_name)()
-    b = summary["benchmark"]
-    target = system.to_internal([b["target"][s] for s in system.state_names])
-    tolerance = np.array([b["tolerance"][m.name] for m in system.measures])
-    controllers = {name: CONTROLLERS[name](**b["controllers"][name])
-                   for name in summary["controllers"]}
+    bench = benchmark_from_dict(summary["benchmark"], str(out_dir / "summary.json"))
+    target, tolerance = bench.target_state(system), bench.tolerances(system)
+    controllers = bench.build_controllers()
     renderer = video.open_renderer(system.model, width, height)
     paths = []
     index = ["| video | why | initial state | final error | re-run agrees |", "|---|---|---|---|---|"]
     for n, (name, i, kind) in enumerate(telling_runs(points, k)):
         x0 = system.to_internal(points["initial"][i])
         order = [name] + [c for c in controllers if c != name]
-        recordings = [video.record(system, controllers[c], x0, target, b["horizon"],
+        recordings = [video.record(system, controllers[c], x0, target, bench.horizon,
                                    tolerance, fps) for c in order]
         path = out_dir / "videos" / f"{n:02d}_{name}_{kind}_p{i}.mp4"
         video.write(path, video.frames(recordings, system, target, renderer), fps)
@@ -179,7 +177,7 @@ def render_sweep(out_dir: Path, k: int, system_name: str, *, fps: float = 30.0,
         err = points["controllers"][name]["final_error"][i]
         # The video re-simulates with today's code: say if it no longer matches the sweep.
         agrees = (recordings[0].diverged if np.isnan(err).all() else
-                  np.allclose(recordings[0].measures[-1], err, rtol=1e-6, atol=1e-9))
+                  np.allclose(recordings[0].final_error, err, rtol=1e-6, atol=1e-9))
         index.append(f"| [{path.name}]({path.name}) | {name}: {kind} | "
                      f"{json.dumps(points['initial'][i].tolist())} | "
                      f"{', '.join(f'{m.name} {e:.3g} {m.unit}' for m, e in zip(system.measures, err))}"

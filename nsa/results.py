@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import os
 import platform
-import sys
+import shlex
 from importlib import metadata
 from pathlib import Path
 
@@ -58,7 +58,8 @@ def _jsonable(a: np.ndarray) -> list:
 
 def write(out: Path, summary: dict, initial: np.ndarray, rollouts: dict[str, Rollout]) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    # allow_nan=False: NaN is not JSON; what may be missing is null (see _jsonable).
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     points = {
         "initial": _jsonable(initial),
         "controllers": {
@@ -66,7 +67,7 @@ def write(out: Path, summary: dict, initial: np.ndarray, rollouts: dict[str, Rol
             for name, r in rollouts.items()
         },
     }
-    (out / "points.json").write_text(json.dumps(points) + "\n")
+    (out / "points.json").write_text(json.dumps(points, allow_nan=False) + "\n")
     np.savez_compressed(
         out / "trajectories.npz",
         times=next(iter(rollouts.values())).times,
@@ -94,5 +95,6 @@ def read_trajectories(out: Path) -> dict[str, np.ndarray]:
         return {k: f[k] for k in f.files}
 
 
-def command_line() -> str:
-    return " ".join(["python -m nsa.bench", *sys.argv[1:]])
+def command_line(argv: list[str]) -> str:
+    """The command that made a run, as a user would type it again."""
+    return " ".join(["python -m nsa.bench", *(shlex.quote(a) for a in argv)])

@@ -28,7 +28,7 @@ class Rollout:
 
     records: dict[str, np.ndarray]  # per point, see metrics.Tracker.records
     times: np.ndarray  # (R,) times of the recorded samples
-    trajectory: np.ndarray  # (B, R, n) float32, decimated states
+    trajectory: np.ndarray  # (B, R, n) float32, decimated states in file units (degrees)
 
 
 def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -77,8 +77,9 @@ def rollout(
         math.ceil((steps + 1) / record_samples),
         math.ceil((steps + 1) * B * n * 4 / (record_mb * 2**20)),
     )
-    times = np.arange(0, steps + 1, every) * system.dt
-    trajectory = np.full((B, len(times), n), np.nan, dtype=np.float32)
+    sampled = np.unique(np.r_[np.arange(0, steps + 1, every), steps])  # the end included
+    trajectory = np.full((B, len(sampled), n), np.nan, dtype=np.float32)
+    sample = 0
 
     batch = mujoco.batch.Batch(model, B, nthread=nthread)
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
@@ -105,8 +106,9 @@ def rollout(
         tracker.observe(k, measured)
         if observer is not None:
             observer(k, batch)
-        if k % every == 0:
-            trajectory[:, k // every] = obs.x
+        if k == sampled[sample]:
+            trajectory[:, sample] = system.to_display(obs.x)
+            sample = min(sample + 1, len(sampled) - 1)
         if k == steps or n_diverged == B:
             break
 
@@ -130,11 +132,11 @@ def rollout(
         at_force_limit = ((force <= force_limit[:, 0]) | (force >= force_limit[:, 1])).any(axis=1)
         power = np.where(diverged, 0.0, np.abs(force * velocity).sum(axis=1))
         tracker.actuate((scaled | at_force_limit) & ~diverged, power)
-        if k % 200 == 0:
-            bar.update(min(200, steps - bar.n))
+        if k % 200 == 199:  # a bar update per step would cost more than the physics
+            bar.update(k + 1 - bar.n)
     bar.update(steps - bar.n)
     bar.close()
 
     records = tracker.records(measured, diverged)
     records["final_state"] = np.where(diverged[:, None], np.nan, system.to_display(obs.x))
-    return Rollout(records, times, trajectory)
+    return Rollout(records, sampled * system.dt, trajectory)

@@ -7,6 +7,7 @@ degrees); the system converts them.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -31,21 +32,20 @@ class Benchmark:
 
     def check(self, system: System) -> None:
         """Raise GridError unless every part fits `system`."""
-        if not self.horizon > 0:
-            raise GridError(f"horizon must be positive, got {self.horizon}")
+        if not (math.isfinite(self.horizon) and self.horizon > 0):
+            raise GridError(f"horizon must be positive and finite, got {self.horizon}")
         self.grid.validate(system.state_names)
         if set(self.target) != set(system.state_names):
             raise GridError(f"target must give exactly {', '.join(system.state_names)}")
+        if not all(math.isfinite(v) for v in self.target.values()):
+            raise GridError(f"target must be finite, got {self.target}")
         names = [m.name for m in system.measures]
         if set(self.tolerance) != set(names):
             raise GridError(f"tolerance must give exactly {', '.join(names)}")
         for name, tol in self.tolerance.items():
-            if not tol > 0:
-                raise GridError(f"tolerance {name} must be positive, got {tol}")
-        unknown = [c for c in self.controllers if c not in CONTROLLERS]
-        if unknown or not self.controllers:
-            raise GridError(f"unknown controllers {', '.join(unknown) or '(none given)'}; "
-                            f"known: {', '.join(CONTROLLERS)}")
+            if not (math.isfinite(tol) and tol > 0):
+                raise GridError(f"tolerance {name} must be positive and finite, got {tol}")
+        self.build_controllers()  # gains are checked where the controllers are made
 
     def target_state(self, system: System) -> np.ndarray:
         return system.to_internal([self.target[s] for s in system.state_names])
@@ -57,6 +57,10 @@ class Benchmark:
         return np.array([self.tolerance[m.name] for m in system.measures])
 
     def build_controllers(self) -> dict[str, Controller]:
+        unknown = [c for c in self.controllers if c not in CONTROLLERS]
+        if unknown or not self.controllers:
+            raise GridError(f"unknown controllers {', '.join(unknown) or '(none given)'}; "
+                            f"known: {', '.join(CONTROLLERS)}")
         out = {}
         for name, gains in self.controllers.items():
             try:
@@ -132,24 +136,38 @@ def load_benchmark(path: Path) -> Benchmark:
     """Read a benchmark TOML file; GridError says what is wrong with it."""
     try:
         data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise GridError(f"no benchmark file {path}") from None
-    except tomllib.TOMLDecodeError as err:
+    except OSError as err:
+        raise GridError(f"cannot read benchmark file {path}: {err.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise GridError(f"{path}: not valid TOML: {err}") from None
+    return benchmark_from_dict(data, str(path))
+
+
+def benchmark_from_dict(data: dict, source: str) -> Benchmark:
+    """A Benchmark from the TOML layout (`[initial]`, top-level `samples` and `seed`), or
+    from the `benchmark` entry of a summary.json (`grid`: components, samples, seed)."""
     try:
+        grid = data.get("grid", {})
+        initial = grid.get("components", data.get("initial"))
+        samples = grid.get("samples", data.get("samples"))
+        seed = grid.get("seed", data.get("seed", 0))
+        for name, value in (("samples", samples), ("seed", seed)):
+            if value is not None and (not isinstance(value, int) or isinstance(value, bool)):
+                raise GridError(f"{source}: {name} must be a whole number, got {value!r}")
         return Benchmark(
             system=str(data["system"]),
             horizon=float(data["horizon"]),
             target={k: float(v) for k, v in data["target"].items()},
-            grid=Grid({k: _component(k, v) for k, v in data["initial"].items()},
-                      data.get("samples"), int(data.get("seed", 0))),
+            grid=Grid({k: _component(k, v) for k, v in initial.items()}, samples, seed),
             tolerance={k: float(v) for k, v in data["tolerance"].items()},
             controllers={k: dict(v) for k, v in data["controllers"].items()},
         )
     except KeyError as err:
-        raise GridError(f"{path}: missing {err.args[0]!r}") from None
+        raise GridError(f"{source}: missing {err.args[0]!r}") from None
     except (TypeError, ValueError, AttributeError) as err:
-        raise GridError(f"{path}: {err}") from None
+        if isinstance(err, GridError):
+            raise
+        raise GridError(f"{source}: {err}") from None
 
 
 def default_benchmark_path(system: str) -> Path:

@@ -46,6 +46,7 @@ class Recording:
     qpos: np.ndarray  # (F, nq): the pose is all that a frame needs
     measures: np.ndarray  # (F, M) error measures, in their units
     diverged: bool
+    final_error: np.ndarray  # (M,) at the end of the horizon, as a sweep records it
 
 
 def record(system: System, controller: Controller, x0: np.ndarray, target: np.ndarray,
@@ -67,7 +68,8 @@ def record(system: System, controller: Controller, x0: np.ndarray, target: np.nd
     finite = np.isfinite(qpos).all(axis=1)
     end = len(qpos) if finite.all() else int(finite.argmin())  # a diverged run ends there
     return Recording(controller.name, np.array(times[:end]), qpos[:end],
-                     np.array(measures[:end]), bool(r.records["diverged"][0]))
+                     np.array(measures[:end]), bool(r.records["diverged"][0]),
+                     r.records["final_error"][0])
 
 
 def check_size(model: mujoco.MjModel, width: int, height: int) -> None:

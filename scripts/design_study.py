@@ -118,7 +118,8 @@ def main() -> None:
     lines = [f"# NSA design study: {len(x0)} initial states of the unicycle benchmark",
              "", f"Made by `python scripts/design_study.py --size {args.size} --out {args.out}`;"
              " see docs/method.md.", "",
-             "| variant | converged, kinematic | MuJoCo: converged | final position error "
+             "| variant | kinematic: final state within tolerance | MuJoCo: converged "
+             "(held to the end) | final position error "
              "p50 / max [mm] | effort median [J] | saturated steps | wheel command in the "
              "last second, mean [rad/s] |", "|---|---|---|---|---|---|---|"]
     for r in rows:

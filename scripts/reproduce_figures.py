@@ -13,7 +13,6 @@ code 1 if an implemented system's results are missing.
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,22 +68,13 @@ class Sweep:
             raise Missing(f"no results in {folder}: run `python -m nsa.bench "
                           f"{system.name} --grid --out {folder}`")
         summary = results.read_summary(folder)
-        command = summary.get("command")
-        report = folder / "report.md"
-        if command is None and report.exists():  # results written before summary had it
-            made = re.search(r"Made by `([^`]+)`", report.read_text())
-            command = made.group(1) if made else None
         return cls(system, summary, results.read_points(folder),
-                   results.read_trajectories(folder),
-                   command or f"(see {folder}/summary.json)")
+                   results.read_trajectories(folder), summary["command"])
 
     def target(self) -> np.ndarray:
         """In file units, as the trajectories are plotted."""
         t = self.summary["benchmark"]["target"]
         return np.array([t[s] for s in self.system.state_names])
-
-    def label(self, i: int) -> str:
-        return self.system.state_names[i] + (" [deg]" if self.system.angular[i] else "")
 
 
 def trajectory_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
@@ -102,7 +92,8 @@ def trajectory_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
                            null_line=line, title=f"{fig.system}: {c}, "
                            f"{100 * s['converged_fraction']:.1f}% of {s['n']} converged"))
     path = out / f"{fig.name}_{fig.system}.png"
-    plots.panels_figure(path, plots.plane_trajectories, panels, sweep.label(0), sweep.label(1))
+    plots.panels_figure(path, plots.plane_trajectories, panels, sweep.system.state_label(0),
+                        sweep.system.state_label(1))
     return path
 
 
@@ -120,8 +111,8 @@ def convergence_figure(sweep: Sweep, out: Path) -> Path:
                            diverged=rec["diverged"], vmax=horizon,
                            title=f"{sweep.system.name}: {c}"))
     path = out / f"convergence_{sweep.system.name}.png"
-    plots.panels_figure(path, plots.convergence_map, panels, sweep.label(axes[0]),
-                        sweep.label(axes[1]))
+    plots.panels_figure(path, plots.convergence_map, panels, sweep.system.state_label(axes[0]),
+                        sweep.system.state_label(axes[1]))
     return path
 
 

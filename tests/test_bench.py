@@ -7,8 +7,10 @@ import sys
 import pytest
 
 from nsa import bench
+from nsa.spec import default_benchmark_path
 
-SMALL = ["unicycle", "--grid", "--size", "2", "--horizon", "0.2", "--quiet"]
+TINY = ["unicycle", "--grid", "--size", "2", "--quiet"]
+SMALL = [*TINY, "--horizon", "0.2"]
 
 
 def run_cli(*args, **kwargs):
@@ -19,14 +21,16 @@ def run_cli(*args, **kwargs):
 def test_small_sweep_writes_results(tmp_path):
     out = tmp_path / "run"
     assert bench.main([*SMALL, "--out", str(out)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
+    strict = dict(parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
+    summary = json.loads((out / "summary.json").read_text(), **strict)
     assert {"system", "grid", "controllers", "versions", "machine"} <= set(summary)
     assert summary["system"] == "unicycle"
+    assert summary["command"] == "python -m nsa.bench " + " ".join([*SMALL, "--out", str(out)])
     for name in ("ikc", "nsa"):
         s = summary["controllers"][name]
         assert {"converged_fraction", "n", "diverged"} <= set(s)
         assert s["n"] == 4
-    points = json.loads((out / "points.json").read_text())
+    points = json.loads((out / "points.json").read_text(), **strict)
     assert len(points["initial"]) == 4
     assert len(points["controllers"]["nsa"]["converged"]) == 4
     for name in ("trajectories.npz", "report.md", "trajectories_ikc.png",
@@ -59,15 +63,50 @@ def test_malformed_grid(tmp_path, args, needle):
     _one_line_error(run_cli(*SMALL, *args, "--out", str(tmp_path)), needle)
 
 
-def test_malformed_grid_file(tmp_path):
+GOOD = default_benchmark_path("unicycle").read_text()
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (("x = { min = -2.0, max = 2.0, num = 15 }", 'x = "wide"'), "grid component x"),
+    (("x = { min = -2.0, max = 2.0, num = 15 }", "x = { min = -2.0, num = 15 }"), "min, max"),
+    (('system = "unicycle"', 'system = "unicycle"\nsamples = 2.5'), "whole number"),
+    (("kN = 2.1", "kN = -1.0"), "kN"),
+    (("kN = 2.1", 'kN = "fast"'), "nsa"),
+    (("kK = 0.35", "kK = inf"), "finite"),
+    (("heading = 60.0", "heading = nan"), "target must be finite"),
+    (("position = 0.01", "position = inf"), "tolerance position"),
+    (("horizon = 30.0", "horizon = inf"), "horizon"),
+    (("[controllers.ikc]", "[controllers.pid]"), "unknown controllers pid"),
+    (("[target]", "[goal]"), "missing 'target'"),
+])
+def test_malformed_grid_file(tmp_path, edit, needle):
+    assert edit[0] in GOOD
     spec = tmp_path / "bad.toml"
-    spec.write_text('system = "unicycle"\nhorizon = 1.0\n[initial]\nx = "wide"\n')
-    _one_line_error(run_cli(*SMALL, "--spec", str(spec), "--out", str(tmp_path)), "bad.toml")
-    spec.write_text("system = [unclosed\n")
-    _one_line_error(run_cli(*SMALL, "--spec", str(spec), "--out", str(tmp_path)), "TOML")
+    spec.write_text(GOOD.replace(*edit, 1))
+    _one_line_error(run_cli(*TINY, "--spec", str(spec), "--out", str(tmp_path)), needle)
 
 
-@pytest.mark.parametrize("horizon", ["0", "-3"])
+@pytest.mark.parametrize("content, needle", [("system = [unclosed\n", "TOML"), (None, "cannot read")])
+def test_unreadable_grid_file(tmp_path, content, needle):
+    spec = tmp_path / "bad.toml"
+    if content is None:
+        spec.mkdir()  # a folder where a file should be
+    else:
+        spec.write_text(content)
+    _one_line_error(run_cli(*SMALL, "--spec", str(spec), "--out", str(tmp_path)), needle)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--threads", "-1"], "--threads"), (["--record-mb", "0"], "--record-mb"),
+    (["--record-mb", "nan"], "--record-mb"), (["--samples", "0"], "samples"),
+    (["--samples", "3", "--seed", "-1"], "seed"), (["--render", "-2"], "--render"),
+    (["--size", "abc"], "invalid int"),
+])
+def test_bad_run_options(tmp_path, args, needle):
+    _one_line_error(run_cli(*SMALL, *args, "--out", str(tmp_path)), needle)
+
+
+@pytest.mark.parametrize("horizon", ["0", "-3", "inf", "nan"])
 def test_non_positive_horizon(tmp_path, horizon):
     _one_line_error(run_cli("unicycle", "--grid", "--horizon", horizon, "--out", str(tmp_path)),
                     "horizon")

@@ -59,7 +59,7 @@ def test_clip_decodes_with_the_right_frames(clip):
 def test_a_bad_gl_back_end_is_reported_not_raised(tmp_path):
     proc = run("-m", "nsa.render", "unicycle", "--controller", "nsa", "--horizon", "0.1",
                "--out", str(tmp_path / "x.mp4"), gl="bogus")
-    assert proc.returncode not in (0, 2)
+    assert proc.returncode == 3
     assert "Traceback" not in proc.stderr
     assert all(b in proc.stderr for b in ("egl", "osmesa", "glfw"))
     assert not (tmp_path / "x.mp4").exists()

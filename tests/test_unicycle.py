@@ -5,6 +5,7 @@ import mujoco.batch
 import numpy as np
 import pytest
 
+from nsa.bench import null_line_distance
 from nsa.rollout import limit_controls, rollout
 from nsa.spec import default_benchmark_path, load_benchmark
 from nsa.systems import Unicycle, single
@@ -22,9 +23,13 @@ def uni():
 
 
 def test_geometry_and_limits_come_from_the_model(uni):
-    m = uni.model
-    assert uni.wheel_radius == pytest.approx(m.geom("left_wheel").size[0])
-    assert uni.track == pytest.approx(abs(m.body("left_wheel").pos[1] - m.body("right_wheel").pos[1]))
+    """The radius and track the input map uses are those of the simulated wheels: the
+    wheels' world positions after forward kinematics, and their height off the floor."""
+    m, d = uni.model, mujoco.MjData(uni.model)
+    mujoco.mj_forward(m, d)
+    left, right = d.geom("left_wheel").xpos, d.geom("right_wheel").xpos
+    assert uni.track == pytest.approx(np.linalg.norm(left - right))
+    assert uni.wheel_radius == pytest.approx(left[2])  # the hub rests one radius up
     assert uni.dt == pytest.approx(0.002)
     assert m.actuator_ctrllimited.all() and m.actuator_forcelimited.all()
     # Forward speed v drives both wheels at v / r; yaw rate turns them in opposition.
@@ -72,11 +77,10 @@ def test_limit_controls_keeps_direction_and_range():
 
 
 def _run_recording(uni, controller, x0, horizon):
-    seen = {"ctrl": [], "force": [], "qvel": [], "x": []}
+    seen = {"ctrl": [], "qvel": [], "x": []}
 
     def observer(k, batch):
         seen["ctrl"].append(batch.ctrl.copy())
-        seen["force"].append(batch.actuator_force.copy())
         seen["qvel"].append(batch.qvel[:, :6].copy())
         seen["x"].append(uni.observe(batch).x)
 
@@ -85,15 +89,15 @@ def _run_recording(uni, controller, x0, horizon):
 
 
 def test_actuator_limits_honoured_and_no_side_slip(uni):
-    """Far starts make NSA saturate; every command stays in ctrlrange, every torque in
-    forcerange, and the axle centre slips sideways at most 2.5 cm/s (mean below 5 mm/s)."""
+    """Far starts make NSA saturate; every command it writes stays in ctrlrange (MuJoCo
+    would clip it per wheel, turning the robot elsewhere), and the axle centre slips
+    sideways at most 2.5 cm/s (mean below 5 mm/s)."""
     x0 = np.array([[2.0, 2.0, np.pi / 2], [-2.0, 0.5, np.pi / 2], [0.5, -1.5, -2.0]])
     r, seen = _run_recording(uni, NSA, x0, 4.0)
     lo, hi = uni.model.actuator_ctrlrange.T
     assert (seen["ctrl"] >= lo - 1e-12).all() and (seen["ctrl"] <= hi + 1e-12).all()
-    flo, fhi = uni.model.actuator_forcerange.T
-    assert (seen["force"] >= flo - 1e-12).all() and (seen["force"] <= fhi + 1e-12).all()
-    assert r.records["saturation"].min() > 0  # the limits were reached, not just respected
+    assert (np.abs(seen["ctrl"]) >= hi - 1e-9).any()  # the limits were reached
+    assert r.records["saturation"].min() > 0
     heading = seen["x"][..., 2]
     lateral = -np.sin(heading) * seen["qvel"][..., 0] + np.cos(heading) * seen["qvel"][..., 1]
     assert np.abs(lateral).max() < 0.025
@@ -129,6 +133,33 @@ def test_ikc_stalls_on_the_null_space_line_and_nsa_reaches_the_goal(uni):
     nsa = rollout(uni, NSA, x0, TARGET, 30.0, TOL, progress=False)
     assert not ikc.records["converged"].any()
     assert nsa.records["converged"].all()
-    point, direction = uni.null_space_line(TARGET)
-    d = ikc.records["final_state"][:, :2] - point
-    assert np.abs(d[:, 0] * direction[1] - d[:, 1] * direction[0]).max() < 0.02
+    assert null_line_distance(uni, TARGET, ikc.records["final_state"])["max"] < 0.002
+
+
+def test_divergence_during_the_run(uni):
+    """Mid-run failures: a simulation kicked to an absurd speed (MuJoCo warns and resets
+    it) and one whose controller returns NaN are marked diverged from then on; the
+    others run exactly as they would alone."""
+    x0 = np.array([[0.5, 0.5, np.pi / 2], [-0.5, 0.3, np.pi / 2], [0.8, -0.4, np.pi / 2]])
+
+    def kick(k, batch):
+        if k == 100:
+            batch.qvel[0, :3] = 1e12
+
+    class NaNFor2:
+        name = "nsa"
+
+        def command(self, e, J, f):
+            u = NSA.command(e, J, f)
+            if kick.steps > 150:
+                u[2] = np.nan
+            kick.steps += 1
+            return u
+
+    kick.steps = 0
+    r = rollout(uni, NaNFor2(), x0, TARGET, 2.0, TOL, progress=False, observer=kick)
+    alone = rollout(uni, NSA, x0[1:2], TARGET, 2.0, TOL, progress=False)
+    np.testing.assert_array_equal(r.records["diverged"], [True, False, True])
+    assert not r.records["converged"][[0, 2]].any()
+    assert np.isnan(r.records["final_error"][[0, 2]]).all()
+    np.testing.assert_array_equal(r.trajectory[1], alone.trajectory[0])

@@ -27,8 +27,8 @@ class Controller:
 
     def __post_init__(self):
         object.__setattr__(self, "K", tuple(float(k) for k in self.K))
-        if not all(k > 0 for k in self.K) or self.kK <= 0:
-            raise ValueError(f"{self.name}: gains must be positive, got {self.params()}")
+        if not all(0 < k < np.inf for k in (*self.K, self.kK)):
+            raise ValueError(f"{self.name}: gains must be positive and finite, got {self.params()}")
 
     def params(self) -> dict:
         return asdict(self)

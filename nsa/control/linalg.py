@@ -26,7 +26,12 @@ def null_direction(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
     n = J.shape[-2]
     if J.shape[-1] != n - 1:
         raise ValueError(f"J+ must have a one-dimensional null space; J is {n}x{J.shape[-1]}")
-    P = np.eye(n) - J @ J_pinv
+    return largest_column(np.eye(n) - J @ J_pinv)
+
+
+def largest_column(P: np.ndarray) -> np.ndarray:
+    """The longest column of each projector P (B, n, n), normalised: a unit vector spanning
+    part of its range, picked from P alone (no SVD factor, so no arbitrary sign)."""
     col = np.argmax(np.einsum("bij,bij->bj", P, P), axis=-1)
-    t = np.take_along_axis(P, col[:, None, None], axis=-1)[..., 0]
-    return t / np.linalg.norm(t, axis=-1, keepdims=True)
+    p = np.take_along_axis(P, col[:, None, None], axis=-1)[..., 0]
+    return p / np.linalg.norm(p, axis=-1, keepdims=True)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nsa.control.base import Controller
-from nsa.control.linalg import bmv, left_pinv, null_direction
+from nsa.control.linalg import bmv, largest_column, left_pinv, null_direction
 
 
 def avoidance_direction(lam: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -33,12 +33,9 @@ def avoidance_direction(lam: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def range_direction(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
-    """A unit vector in range(J), chosen without reference to the sign of any SVD factor:
-    the largest column of the projector J J+. The escape direction when lambda || t."""
-    P = J @ J_pinv
-    col = np.argmax(np.einsum("bij,bij->bj", P, P), axis=-1)
-    p = np.take_along_axis(P, col[:, None, None], axis=-1)[..., 0]
-    return p / np.linalg.norm(p, axis=-1, keepdims=True)
+    """A unit vector in range(J), independent of the sign of any SVD factor: the escape
+    direction when lambda || t."""
+    return largest_column(J @ J_pinv)
 
 
 def avoidance_term(lam, t, J, J_pinv, orient_band: float, switch_angle: float) -> np.ndarray:
@@ -74,10 +71,10 @@ class NSA(Controller):
 
     def __post_init__(self):
         super().__post_init__()
-        if not (self.kN > 0 and 0 < self.orient_band <= 1 and 0 < self.switch_angle < np.pi / 2):
-            raise ValueError(
-                f"{self.name}: need kN > 0, 0 < orient_band <= 1, 0 < switch_angle < pi/2"
-            )
+        if not (0 < self.kN < np.inf and 0 < self.orient_band <= 1
+                and 0 < self.switch_angle < np.pi / 2):
+            raise ValueError(f"{self.name}: need 0 < kN < inf, 0 < orient_band <= 1 and "
+                             f"0 < switch_angle < pi/2, got {self.params()}")
 
     def command(self, e: np.ndarray, J: np.ndarray, f: np.ndarray) -> np.ndarray:
         lam = self.lam(e)

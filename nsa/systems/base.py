@@ -93,10 +93,6 @@ class System:
         return len(self.state_names)
 
     @property
-    def m(self) -> int:
-        return len(self.input_names)
-
-    @property
     def dt(self) -> float:
         return float(self.model.opt.timestep)
 
@@ -136,6 +132,10 @@ class System:
     def measure(self, e: np.ndarray) -> np.ndarray:
         """Every measure of the error, (B, len(measures)), in the measures' units."""
         return np.stack([mm.of(e) for mm in self.measures], axis=-1)
+
+    def state_label(self, i: int) -> str:
+        """Component i's name for an axis of a figure, in file units."""
+        return self.state_names[i] + (" [deg]" if self.angular[i] else "")
 
     def to_internal(self, values: np.ndarray) -> np.ndarray:
         """State values as written in grid files (angles in degrees) to radians."""
