@@ -80,8 +80,6 @@ def configure(args: argparse.Namespace) -> tuple[System, Benchmark]:
     bench = load_benchmark(args.spec or default_benchmark_path(args.system))
     if bench.system != args.system:
         raise UsageError(f"{args.spec} is a benchmark of {bench.system!r}, not {args.system!r}")
-    if args.horizon is not None and not (math.isfinite(args.horizon) and args.horizon > 0):
-        raise UsageError(f"--horizon must be positive and finite, got {args.horizon}")
     bench = bench.with_overrides(
         controllers=args.controllers.split(",") if args.controllers else None,
         size=args.size,
