@@ -65,8 +65,8 @@ def rollout(
     most `record_mb` megabytes in all, whichever is coarser. `observer(k, batch)`, if given,
     sees the batch after every step k (k = 0 before the first), e.g. to render frames.
     """
-    if horizon <= 0:
-        raise ValueError(f"horizon must be positive, got {horizon}")
+    if not (math.isfinite(horizon) and horizon > 0):
+        raise ValueError(f"horizon must be positive and finite, got {horizon}")
     x0 = np.atleast_2d(np.asarray(x0, dtype=float))
     B, n = x0.shape
     if n != system.n:

@@ -147,16 +147,18 @@ def test_divergence_during_the_run(uni):
             batch.qvel[0, :3] = 1e12
 
     class NaNFor2:
+        """NSA, but from its 151st call on it commands NaN for simulation 2."""
+
         name = "nsa"
+        calls = 0
 
         def command(self, e, J, f):
             u = NSA.command(e, J, f)
-            if kick.steps > 150:
+            if self.calls > 150:
                 u[2] = np.nan
-            kick.steps += 1
+            self.calls += 1
             return u
 
-    kick.steps = 0
     r = rollout(uni, NaNFor2(), x0, TARGET, 2.0, TOL, progress=False, observer=kick)
     alone = rollout(uni, NSA, x0[1:2], TARGET, 2.0, TOL, progress=False)
     np.testing.assert_array_equal(r.records["diverged"], [True, False, True])
