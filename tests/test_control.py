@@ -5,7 +5,7 @@ import pytest
 
 from nsa.control import IKC, NSA
 from nsa.control.linalg import bdot, bmv, left_pinv, null_direction
-from nsa.control.nsa import MAX_SWITCH_ANGLE, avoidance_term
+from nsa.control.nsa import MAX_SWITCH_ANGLE, avoidance_term, cross
 from nsa.kinematic import converged, simulate
 from nsa.spec import default_benchmark
 from nsa.systems import Unicycle, get_system
@@ -27,11 +27,13 @@ def converged_from(command, x0, horizon=30.0):
     return converged(UNICYCLE, TARGET, simulate(UNICYCLE, command, x0, TARGET, horizon), TOL).mean()
 
 
-@pytest.fixture
-def random_case():
-    J = RNG.normal(size=(B, 3, 2))
-    e = RNG.normal(size=(B, 3)) * RNG.uniform(0.01, 3.0, size=(B, 1))
-    return J, e, NSA(K=(1.0, 2.0, 0.5), kK=0.7, kN=3.0)
+@pytest.fixture(params=[3, 7], ids=["3-D", "7-D"])
+def random_case(request):
+    """Random J (B, n, n - 1) and errors, for both dimensions with a cross product."""
+    n = request.param
+    J = RNG.normal(size=(B, n, n - 1))
+    e = RNG.normal(size=(B, n)) * RNG.uniform(0.01, 3.0, size=(B, 1))
+    return J, e, NSA(K=tuple(RNG.uniform(0.5, 2.0, size=n)), kK=0.7, kN=3.0)
 
 
 def test_null_direction_is_last_left_singular_vector(random_case):
@@ -43,7 +45,8 @@ def test_null_direction_is_last_left_singular_vector(random_case):
 
 def test_left_pinv_is_a_left_inverse(random_case):
     J, _, _ = random_case
-    np.testing.assert_allclose(left_pinv(J) @ J, np.broadcast_to(np.eye(2), (B, 2, 2)), atol=1e-9)
+    m = J.shape[-1]
+    np.testing.assert_allclose(left_pinv(J) @ J, np.broadcast_to(np.eye(m), (B, m, m)), atol=1e-9)
 
 
 def test_nsa_term_in_range_of_J_and_orthogonal_to_lambda(random_case):
@@ -72,7 +75,7 @@ def test_lyapunov_derivative_unchanged_by_nsa(random_case):
 
 def test_drift_in_range_is_cancelled(random_case):
     J, e, nsa = random_case
-    f = bmv(J, RNG.normal(size=(B, 2)))
+    f = bmv(J, RNG.normal(size=(B, J.shape[-1])))
     xdot = f + bmv(J, nsa.command(e, J, f))
     np.testing.assert_allclose(xdot, bmv(J, nsa.command(e, J, np.zeros_like(f))), atol=1e-9)
 
@@ -157,8 +160,8 @@ def test_gamma_law_is_pinned():
     delta = 0.1
     norm = np.linalg.norm(lam, axis=1, keepdims=True)
     sat = np.clip(bdot(t, lam)[:, None] / (delta * norm), -1.0, 1.0)
-    cross = np.cross(lam, t)
-    expected = norm * sat * cross / np.linalg.norm(cross, axis=1, keepdims=True)
+    lxt = np.cross(lam, t)
+    expected = norm * sat * lxt / np.linalg.norm(lxt, axis=1, keepdims=True)
     assert (np.abs(sat) < 1).mean() > 0.05 and (np.abs(sat) == 1).mean() > 0.5  # both regimes
     np.testing.assert_allclose(
         avoidance_term(lam, t, J, J_pinv, delta, 1e-9), expected, rtol=1e-10, atol=1e-12
@@ -222,6 +225,28 @@ def test_orientation_towards_lambda_is_what_converges():
 def test_bad_gains_rejected(kwargs):
     with pytest.raises(ValueError):
         NSA(**kwargs).command(np.ones((1, 3)), unicycle_J(np.zeros(1)), np.zeros((1, 3)))
+
+
+@pytest.mark.parametrize("n", [3, 7])
+def test_cross_product_identities(n):
+    """The 7-D cross product (from the octonions) has the 3-D one's defining properties."""
+    a, b, c = RNG.normal(size=(3, B, n))
+    x = cross(a, b)
+    np.testing.assert_allclose(bdot(x, a), 0.0, atol=1e-12)
+    np.testing.assert_allclose(bdot(x, b), 0.0, atol=1e-12)
+    np.testing.assert_allclose(
+        bdot(x, x), bdot(a, a) * bdot(b, b) - bdot(a, b) ** 2, rtol=1e-10, atol=1e-12
+    )
+    np.testing.assert_allclose(cross(b, a), -x, atol=1e-12)  # antisymmetric
+    s, r = RNG.normal(size=(2, B, 1))
+    np.testing.assert_allclose(cross(s * a + r * c, b), s * x + r * cross(c, b), atol=1e-10)
+    if n == 3:
+        np.testing.assert_allclose(x, np.cross(a, b), atol=1e-12)
+
+
+def test_no_cross_product_in_other_dimensions():
+    with pytest.raises(ValueError, match="3-D and 7-D"):
+        cross(np.ones((1, 4)), np.ones((1, 4)))
 
 
 def test_nsa_needs_a_one_dimensional_null_space():
