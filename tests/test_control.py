@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from nsa.control import IKC, NSA
-from nsa.control.linalg import bdot, bmv, left_pinv, null_direction
-from nsa.control.nsa import MAX_SWITCH_ANGLE, avoidance_term, cross
+from nsa.control.linalg import bdot, bmv, cross, left_pinv, null_direction
+from nsa.control.nsa import MAX_SWITCH_ANGLE, avoidance_term
 from nsa.kinematic import converged, simulate
 from nsa.spec import default_benchmark
 from nsa.systems import Unicycle, get_system

@@ -20,8 +20,12 @@ def left_pinv(J: np.ndarray) -> np.ndarray:
 
     Where a J of the batch is rank-deficient, its J+ is NaN: that point's command is then
     not finite, and the rollout marks it failed while the rest of the batch goes on
-    (np.linalg.solve alone would raise for the whole batch).
+    (np.linalg.solve alone would raise for the whole batch). Two inputs, the common case,
+    take the 2 x 2 inverse written out: batched solve and matmul on stacks of tiny
+    matrices cost ten times as much (speed/bench_rollout.py).
     """
+    if J.shape[-1] == 2:
+        return _left_pinv_2(J)
     JT = np.swapaxes(J, -1, -2)
     G = JT @ J
     try:
@@ -35,16 +39,37 @@ def left_pinv(J: np.ndarray) -> np.ndarray:
         return out
 
 
+def _left_pinv_2(J: np.ndarray) -> np.ndarray:
+    """left_pinv for m = 2: J^T J = [[a, b], [b, d]], its inverse [[d, -b], [-b, a]] / det."""
+    g0, g1 = J[..., 0], J[..., 1]  # the columns, (B, n)
+    a, b, d = bdot(g0, g0), bdot(g0, g1), bdot(g1, g1)
+    det = a * d - b * b
+    # Singular as np.linalg would find it, to rounding: the smaller eigenvalue of J^T J
+    # (det / the larger, which is at most a + d) at or below eps times the larger.
+    singular = ~(det > 2.0 * np.finfo(float).eps * (a + d) ** 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_det = np.where(singular, np.nan, 1.0 / det)[:, None]
+    return (
+        np.stack([(d[:, None] * g0 - b[:, None] * g1), (a[:, None] * g1 - b[:, None] * g0)], 1)
+        * (inv_det[:, :, None])
+    )
+
+
 def null_direction(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
     """Unit t (B, n) spanning the null space of J+ (= the left null space of J).
 
     J has rank n - 1, so I - J J+ = t t^T. t is that projector's largest column,
     normalised: the last left-singular vector of J up to sign, without an SVD per step.
+    In 3-D it is the cross product of J's two columns, normalised, which costs less.
     The sign is arbitrary here; the controllers are built so that it does not matter.
     """
     n = J.shape[-2]
     if J.shape[-1] != n - 1:
         raise ValueError(f"J+ must have a one-dimensional null space; J is {n}x{J.shape[-1]}")
+    if n == 3:
+        with np.errstate(divide="ignore", invalid="ignore"):  # NaN for a singular J
+            t = cross(J[..., 0], J[..., 1])
+            return t / np.linalg.norm(t, axis=-1, keepdims=True)
     return largest_column(np.eye(n) - J @ J_pinv)
 
 
@@ -54,3 +79,37 @@ def largest_column(P: np.ndarray) -> np.ndarray:
     col = np.argmax(np.einsum("bij,bij->bj", P, P), axis=-1)
     p = np.take_along_axis(P, col[:, None, None], axis=-1)[..., 0]
     return p / np.linalg.norm(p, axis=-1, keepdims=True)
+
+
+def _octonion_table() -> np.ndarray:
+    """The structure constants C (7, 7, 7) of the 7-D cross product, (a x b)_k = C_ijk a_i b_j.
+
+    From the octonions' multiplication table in the Fano-plane form: e_i x e_(i+1) =
+    e_(i+3), indices mod 7, for each of the 7 lines, and the table is totally antisymmetric
+    (cyclic permutations keep the sign, odd ones flip it). It is then orthogonal to both
+    factors and |a x b|^2 = |a|^2 |b|^2 - (a.b)^2, as the 3-D one (tests/test_control.py).
+    """
+    C = np.zeros((7, 7, 7))
+    for i in range(7):
+        a, b, c = i, (i + 1) % 7, (i + 3) % 7
+        for x, y, z in ((a, b, c), (b, c, a), (c, a, b)):
+            C[x, y, z], C[y, x, z] = 1.0, -1.0
+    return C
+
+
+OCTONION = _octonion_table()
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b (B, n) for n = 3 or 7, the only dimensions where a cross product exists: a
+    bilinear map orthogonal to both factors with |a x b| = |a| |b| sin(angle)."""
+    n = a.shape[-1]
+    if n == 3:
+        a, b = a.T, b.T  # written out: np.cross costs three times as much on small batches
+        return np.stack(
+            [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]],
+            axis=-1,
+        )
+    if n == 7:
+        return np.einsum("bi,bj,ijk->bk", a, b, OCTONION)
+    raise ValueError(f"a cross product exists in 3-D and 7-D only; this state is {n}-D")

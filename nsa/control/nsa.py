@@ -23,45 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from nsa.control.base import Controller
-from nsa.control.linalg import bdot, bmv, largest_column, left_pinv, null_direction
+from nsa.control.linalg import bdot, bmv, cross, largest_column, left_pinv, null_direction
 
 # The escape cone must stay narrow: inside it the orientation of t towards lambda, which
 # the design study shows is what converges, is not applied (docs/method.md).
 MAX_SWITCH_ANGLE = 0.1  # rad
-
-
-def _octonion_table() -> np.ndarray:
-    """The structure constants C (7, 7, 7) of the 7-D cross product, (a x b)_k = C_ijk a_i b_j.
-
-    From the octonions' multiplication table in the Fano-plane form: e_i x e_(i+1) =
-    e_(i+3), indices mod 7, for each of the 7 lines, and the table is totally antisymmetric
-    (cyclic permutations keep the sign, odd ones flip it). It is then orthogonal to both
-    factors and |a x b|^2 = |a|^2 |b|^2 - (a.b)^2, as the 3-D one (tests/test_control.py).
-    """
-    C = np.zeros((7, 7, 7))
-    for i in range(7):
-        a, b, c = i, (i + 1) % 7, (i + 3) % 7
-        for x, y, z in ((a, b, c), (b, c, a), (c, a, b)):
-            C[x, y, z], C[y, x, z] = 1.0, -1.0
-    return C
-
-
-OCTONION = _octonion_table()
-
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b (B, n) for n = 3 or 7, the only dimensions where a cross product exists: a
-    bilinear map orthogonal to both factors with |a x b| = |a| |b| sin(angle)."""
-    n = a.shape[-1]
-    if n == 3:
-        a, b = a.T, b.T  # written out: np.cross costs three times as much on small batches
-        return np.stack(
-            [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]],
-            axis=-1,
-        )
-    if n == 7:
-        return np.einsum("bi,bj,ijk->bk", a, b, OCTONION)
-    raise ValueError(f"a cross product exists in 3-D and 7-D only; this state is {n}-D")
 
 
 def avoidance_direction(lam: np.ndarray, t: np.ndarray) -> np.ndarray:
