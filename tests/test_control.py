@@ -43,6 +43,14 @@ def test_null_direction_is_last_left_singular_vector(random_case):
     np.testing.assert_allclose(np.abs(np.einsum("bi,bi->b", t, U[:, :, -1])), 1.0, atol=1e-9)
 
 
+def test_left_pinv_is_the_pseudoinverse(random_case):
+    """Not any left inverse: the Moore-Penrose one, (J^T J)^-1 J^T (both code paths)."""
+    J, _, _ = random_case
+    np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-9)
+    J = RNG.normal(size=(B, 5, 2))  # two inputs in another dimension
+    np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-9)
+
+
 def test_left_pinv_is_a_left_inverse(random_case):
     J, _, _ = random_case
     m = J.shape[-1]
