@@ -12,10 +12,13 @@ kept as it was at that moment, so its records judge that moment.
 
 from __future__ import annotations
 
+import copy
 import math
+import os
 import sys
 from collections import deque
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -195,6 +198,7 @@ def rollout(
     record_samples: int = 400,
     record_mb: float = 64.0,
     nthread: int = 0,
+    lanes: int | None = None,
     progress: bool = True,
     desc: str | None = None,
     observer: Callable[[int, mujoco.batch.Batch, np.ndarray], None] | None = None,
@@ -202,6 +206,15 @@ def rollout(
     """Run `controller` on `system` from every initial condition x0 (B, n or n + setup)
     for `horizon` seconds. Commands beyond the actuators' ranges are scaled down as a whole
     (`limiting="scale"`, see limit_controls) or clipped per actuator (`"clip"`).
+
+    `nthread` CPU threads (0: all) run it as `lanes` sub-batches side by side, each its
+    own Batch on nthread / lanes threads and its own (shallow) copy of the system. One
+    Batch's threads share out the physics only, and the controller's numpy then runs
+    alone between steps; lanes overlap one lane's numpy with another's physics
+    (Batch.step releases the GIL). Each simulation is independent of the others, so the
+    outcome is the same whatever the lanes (tests/test_rollout.py). By default (None) one
+    lane per thread where every lane gets at least MIN_LANE_POINTS starts, else one lane;
+    an `observer` needs the one Batch, so it runs one lane.
 
     States are recorded every few steps: at most `record_samples` per simulation and at
     most `record_mb` megabytes in all, whichever is coarser. `observer(k, batch, diverged)`,
@@ -220,14 +233,100 @@ def rollout(
             f"or {len(system.initial_names)} with the setup, got {x0.shape[1]}"
         )
     sensing.validate(system.state_names, system.dt)
-    model = system.model
     steps = max(1, round(horizon / system.dt))
-    hold = sensing.hold_steps(system.dt)
     every = max(
         math.ceil((steps + 1) / record_samples),
         math.ceil((steps + 1) * B * n * 4 / (record_mb * 2**20)),
     )
     sampled = np.unique(np.r_[np.arange(0, steps + 1, every), steps])  # the end included
+    threads = nthread or os.cpu_count() or 1
+    if lanes is None:
+        lanes = 1 if observer is not None else max(1, min(threads, B // MIN_LANE_POINTS))
+    if not 1 <= lanes <= max(1, B) or (observer is not None and lanes > 1):
+        raise ValueError(f"lanes must be 1 to {B} (1 with an observer), got {lanes}")
+    bar = tqdm(
+        total=steps,
+        desc=desc or controller.name,
+        disable=not progress,
+        file=sys.stderr,
+        mininterval=0.5,
+        unit="step",
+    )
+    # A system keeps per-batch state (views of its Batch, an estimate) in attributes that
+    # set_state assigns: a shallow copy per lane keeps each lane's to itself.
+    systems = [system] + [copy.copy(system) for _ in range(lanes - 1)]
+
+    def lane(i: int, part: np.ndarray) -> Rollout:
+        return _closed_loop(
+            systems[i],
+            controller,
+            x0[part],
+            target,
+            tolerance,
+            sensing,
+            limiting,
+            steps,
+            sampled,
+            max(1, threads // lanes) if lanes > 1 else nthread,
+            bar if i == 0 else None,
+            observer,
+        )
+
+    parts = np.array_split(np.arange(B), lanes)
+    if lanes == 1:
+        out = lane(0, parts[0])
+    else:
+        with ThreadPoolExecutor(lanes) as pool:
+            out = concatenate(list(pool.map(lane, range(lanes), parts)))
+    bar.update(steps - bar.n)
+    bar.close()
+    return out
+
+
+# The fewest starts a lane gets: below it, the per-step Python calls of another lane cost
+# more than the overlap saves.
+MIN_LANE_POINTS = 64
+
+
+def concatenate(parts: list[Rollout]) -> Rollout:
+    """The rollouts of consecutive blocks of starts as one. A controller event raised in
+    some block only counts zero steps in the others."""
+    keys = list(dict.fromkeys(k for r in parts for k in r.records))
+    records = {
+        k: np.concatenate(
+            [
+                r.records[k]
+                if k in r.records
+                else np.zeros(len(r.records["converged"]), dtype=np.int64)
+                for r in parts
+            ]
+        )
+        for k in keys
+    }
+    trajectory = np.concatenate([r.trajectory for r in parts])
+    error = next((r.error for r in parts if r.error is not None), None)
+    return Rollout(records, parts[0].times, trajectory, error)
+
+
+def _closed_loop(
+    system: System,
+    controller: BaseController,
+    x0: np.ndarray,
+    target: np.ndarray,
+    tolerance: np.ndarray,
+    sensing: Sensing,
+    limiting: str,
+    steps: int,
+    sampled: np.ndarray,
+    nthread: int,
+    bar,
+    observer,
+) -> Rollout:
+    """One lane of `rollout`: the starts x0 in one Batch, stepped `steps` times, the
+    states recorded at the steps `sampled`; `bar`, if given, shows its progress."""
+    B, n = x0.shape[0], system.n
+    model = system.model
+    hold = sensing.hold_steps(system.dt)
     trajectory = np.full((B, len(sampled), n), np.nan, dtype=np.float32)
     sample = 0
 
@@ -253,14 +352,6 @@ def rollout(
     command = np.zeros((B, model.nu))
     fault = None  # the controller's failure, if it fails as a whole
 
-    bar = tqdm(
-        total=steps,
-        desc=desc or controller.name,
-        disable=not progress,
-        file=sys.stderr,
-        mininterval=0.5,
-        unit="step",
-    )
     for k in range(steps + 1):
         diverged = failures.diverged
         obs = system.observe(batch)
@@ -352,10 +443,8 @@ def rollout(
         stop = system.at_stop(batch)
         if stop is not None:
             tracker.at_stop(stop & ~stopped)
-        if k % 200 == 199:  # a bar update per step would cost more than the physics
+        if bar is not None and k % 200 == 199:  # per step would cost more than physics
             bar.update(k + 1 - bar.n)
-    bar.update(steps - bar.n)
-    bar.close()
 
     records = tracker.records(measured, failures.diverged, np.where(scored, scored_at, -1))
     unreachable = np.asarray(system.unreachable(x0, target)).astype(str)

@@ -262,7 +262,11 @@ class System:
 
     def set_state(self, sim, x0: np.ndarray) -> None:
         """Place every simulation of a freshly reset `sim` at its initial condition x0:
-        (B, n), or (B, n + len(setup_names)) with the setup components after the state."""
+        (B, n), or (B, n + len(setup_names)) with the setup components after the state.
+
+        State a system keeps per batch (views of the Batch, an online estimate) is assigned
+        to attributes here, never written into arrays made in __init__: the rollout runs
+        side-by-side lanes on shallow copies of one system."""
         raise NotImplementedError
 
     def null_space_line(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

@@ -1,0 +1,53 @@
+"""The closed loop's lanes: sub-batches run side by side give the outcome of one batch."""
+
+import numpy as np
+import pytest
+
+from nsa.rollout import rollout
+from nsa.spec import benchmark_path, load_benchmark
+from nsa.systems import SYSTEMS
+
+# Every system's benchmarks, and those whose system keeps state per batch (a current that
+# varies in space, an online current estimate): each lane needs its own.
+CASES = [(name, None) for name in SYSTEMS] + [
+    ("underwater_vehicle", "vortex"),
+    ("underwater_vehicle", "current_estimated"),
+]
+
+
+def run(name, benchmark, lanes, points=12, horizon=0.4):
+    cls = SYSTEMS[name]
+    bench = load_benchmark(benchmark_path(cls, benchmark))
+    system = bench.make_system(cls, None)
+    x0 = bench.initial_states(system)
+    x0 = x0[np.linspace(0, len(x0) - 1, points).astype(int)]
+    label = list(bench.controllers)[-1]
+    return rollout(
+        system,
+        bench.build_controllers()[label],
+        x0,
+        bench.target_state(system),
+        horizon,
+        bench.tolerances(system),
+        sensing=bench.sensing,
+        limiting=bench.limiting(label),
+        nthread=2,
+        lanes=lanes,
+        progress=False,
+    )
+
+
+@pytest.mark.parametrize("name,benchmark", CASES)
+def test_lanes_give_the_outcome_of_one_batch(name, benchmark):
+    one, three = run(name, benchmark, 1), run(name, benchmark, 3)
+    assert one.records.keys() == three.records.keys()
+    for key, value in one.records.items():
+        np.testing.assert_array_equal(value, three.records[key], err_msg=key)
+    np.testing.assert_array_equal(one.trajectory, three.trajectory)
+    assert np.isfinite(one.trajectory).any()  # the comparison is not of NaN alone
+
+
+@pytest.mark.parametrize("lanes", [0, 13])
+def test_bad_lanes_rejected(lanes):
+    with pytest.raises(ValueError, match="lanes"):
+        run("unicycle", None, lanes)
