@@ -53,25 +53,7 @@ def env_trajectory(env, controller, limiting):
     return np.array(states), ts
 
 
-# The underwater vehicle re-expresses its slides and the current per simulation through
-# Batch-only paths; through one MjData the env matches it to ~1e-4 m, not 1e-9 (open).
-CLOSE_ONLY = {"underwater_vehicle"}
-
-
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(
-            n,
-            marks=pytest.mark.xfail(
-                strict=True, reason="Batch-only per-simulation fields; matches to ~1e-4 only"
-            ),
-        )
-        if n in CLOSE_ONLY
-        else n
-        for n in sorted(SYSTEMS)
-    ],
-)
+@pytest.mark.parametrize("name", sorted(SYSTEMS))
 def test_the_environment_runs_the_runners_trajectory(name):
     cls = SYSTEMS[name]
     bench = default_benchmark(cls)

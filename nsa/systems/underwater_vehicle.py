@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from nsa.errors import SpecError
-from nsa.systems.base import Observation, mujoco
+from nsa.systems.base import Observation, mujoco, single
 from nsa.systems.planar import PlanarPose
 
 KINDS = ("uniform", "shear", "vortex")
@@ -267,6 +267,11 @@ class UnderwaterVehicle(PlanarPose):
         self._uniform = None  # the uniform current, computed once per set_state
         if hasattr(sim, "expand"):  # a Batch: its own wind and joint axes per simulation
             self._batch = sim
+            # A Batch fills a derived field only once it is bound: unbound, the forward
+            # pass after this leaves qfrc_fluid at zero, and the first command would feed
+            # forward no fluid force where one MjData (the dm_env environment) has it.
+            if not isinstance(sim, single):
+                sim.bind("qfrc_fluid")
             self._wind = sim.expand("opt.wind")
             axis = sim.expand("jnt_axis")
             self._axis_surge, self._axis_sway = axis[:, self._jnt[0]], axis[:, self._jnt[1]]
