@@ -1,9 +1,10 @@
 """One tuning procedure for every controller of a benchmark: a small gain sweep on random
 starts disjoint from the reported lattice, one stated objective.
 
-    python scripts/tune.py [--benchmark baselines] [--samples 32] [--seed 101]
+    python scripts/tune.py [--system unicycle] [--benchmark baselines] [--samples 32]
+                           [--seed 101]
 
-Each controller label gets the candidates of CANDIDATES (its gains in the benchmark file,
+Each controller label gets the candidates of CANDIDATES[system] (its gains in the benchmark file,
 with the listed ones replaced), all run on the same `--samples` random initial states drawn
 uniformly in the benchmark grid's box (seed `--seed`: the reported grid is a lattice, so the
 two sets share no point), with the benchmark's horizon, tolerances, limits and sensing.
@@ -21,27 +22,46 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from nsa.grid import Grid
+from nsa.grid import Axis, Grid
 from nsa.metrics import summarize
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.sweep import run_block
 from nsa.systems import get_system
 
-# Per controller type, gain -> values; the candidates are their product. About six per
-# controller, around the starting gains (x 0.5 .. x 2); IKC has one speed gain only.
+# Per system and controller type, gain -> values; the candidates are their product. One rule
+# for all: the speed gains at x0.5, x1 and x2 of the starting gains (for NSA, kK at x1 and
+# x2 where it was swept), a few more values for a law with a single gain, at most six
+# candidates per controller. The starting gains: the system's default benchmark for IKC
+# and NSA, the published or default values for the baselines (docs/baselines.md).
 CANDIDATES = {
-    "ikc": {"kK": [0.175, 0.35, 0.7]},
-    "nsa": {"kK": [0.35, 0.7], "kN": [1.05, 2.1, 4.2]},
-    "aicardi": {"k_v": [0.5, 1.0], "h": [1.0, 2.0, 4.0]},
-    "astolfi": {
-        "k_rho": [0.5, 1.0],
-        ("k_alpha", "k_beta"): [(2.0, -0.5), (4.0, -1.0), (8.0, -2.0)],
+    "unicycle": {
+        "ikc": {"kK": [0.175, 0.35, 0.7]},
+        "nsa": {"kK": [0.35, 0.7], "kN": [1.05, 2.1, 4.2]},
+        "aicardi": {"k_v": [0.5, 1.0], "h": [1.0, 2.0, 4.0]},
+        "astolfi": {
+            "k_rho": [0.5, 1.0],
+            ("k_alpha", "k_beta"): [(2.0, -0.5), (4.0, -1.0), (8.0, -2.0)],
+        },
+    },
+    "tailed_robot": {  # flight.toml: kK = 8, kN = 48
+        "ikc": {"kK": [4.0, 8.0, 16.0]},
+        "nsa": {"kN": [24.0, 48.0, 96.0]},
+        "nsa_qp": {"kN": [24.0, 48.0, 96.0]},
+        # k J^T e against IKC's kK J^+ e: J's singular values are 0.5 to 0.9 here, so k of
+        # kK / sigma^2 = 10 to 32 matches IKC's speed; x0.5 .. x4 around kK
+        "jacobian_transpose": {"k": [4.0, 8.0, 16.0, 32.0]},
+    },
+    "underwater_vehicle": {  # current.toml: kK = 0.2, kN = 1.2
+        "ikc": {"kK": [0.1, 0.2, 0.4]},
+        "nsa": {"kN": [0.6, 1.2, 2.4]},
+        # Aicardi's k_v is IKC's kK (v = k_v rho near alpha = 0): x0.5 .. x2 of 0.2
+        "aicardi": {"k_v": [0.1, 0.2, 0.4], "h": [1.0, 4.0]},
     },
 }
 
 
-def candidates(kind: str, base: dict) -> list[dict]:
-    grid = CANDIDATES[kind]
+def candidates(system: str, kind: str, base: dict) -> list[dict]:
+    grid = CANDIDATES[system][kind]
     out = []
     for values in itertools.product(*grid.values()):
         gains = dict(base)
@@ -49,6 +69,20 @@ def candidates(kind: str, base: dict) -> list[dict]:
             gains.update(zip(key, value) if isinstance(key, tuple) else {key: value})
         out.append(gains)
     return out
+
+
+def midpoint_grid(components: dict, keep: list[str]) -> Grid:
+    """The lattice of midpoints between the reported lattice's points on every swept axis
+    (num - 1 per axis), except the `keep` axes, which keep their reported values: no
+    tuning start is a reported start, and a condition the benchmark sweeps on purpose (a
+    current along or across the target heading) is kept as reported."""
+    out = {}
+    for name, v in components.items():
+        if isinstance(v, Axis) and v.num > 1 and name not in keep:
+            half = (v.max - v.min) / (v.num - 1) / 2
+            v = Axis(v.min + half, v.max - half, v.num - 1)
+        out[name] = v
+    return Grid(out)
 
 
 def score(s: dict) -> tuple:
@@ -61,6 +95,14 @@ def main() -> None:
     p.add_argument("--benchmark", default="baselines")
     p.add_argument("--samples", type=int, default=32)
     p.add_argument("--seed", type=int, default=101)
+    p.add_argument(
+        "--starts",
+        choices=("random", "midpoints"),
+        default="random",
+        help="random: --samples uniform draws in the grid's box (seed --seed); midpoints: "
+        "the lattice of midpoints between the reported lattice's points",
+    )
+    p.add_argument("--keep", default="", help="midpoints: comma-separated axes kept as reported")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", type=Path, default=Path("results"))
     p.add_argument(
@@ -71,14 +113,20 @@ def main() -> None:
     args = p.parse_args()
     cls = get_system(args.system)
     bench = load_benchmark(benchmark_path(cls, args.benchmark))
-    grid = Grid(bench.grid.components, args.samples, args.seed)
+    keep = [k for k in args.keep.split(",") if k]
+    if args.starts == "midpoints":
+        grid = midpoint_grid(bench.grid.components, keep)
+    else:
+        grid = Grid(bench.grid.components, args.samples, args.seed)
     system = bench.make_system(cls)
     measures = [m.name for m in system.measures]
     report = {
         "system": cls.name,
         "benchmark": bench.name,
-        "samples": args.samples,
-        "seed": args.seed,
+        "starts": args.starts,
+        "samples": args.samples if args.starts == "random" else None,
+        "seed": args.seed if args.starts == "random" else None,
+        "keep": keep,
         "horizon": bench.horizon,
         "tolerance": bench.tolerance,
         "objective": "max converged starts; within one start of the best, min median "
@@ -94,7 +142,7 @@ def main() -> None:
             continue
         kind = settings.get("type", label)
         rows = []
-        for i, gains in enumerate(candidates(kind, settings)):
+        for i, gains in enumerate(candidates(cls.name, kind, settings)):
             t0 = time.perf_counter()
             b = replace(bench, grid=grid, controllers={label: gains})
             r = run_block(cls.name, b.to_json(), label, threads=args.threads)
@@ -107,6 +155,7 @@ def main() -> None:
                     "t50": s["time_to_converge"]["median"],
                     "t90": s["time_to_converge"]["p90"],
                     "diverged": s["diverged"],
+                    "wall_s": round(time.perf_counter() - t0, 1),
                 }
             )
             print(f"{label} #{i} {rows[-1]} ({time.perf_counter() - t0:.0f} s)", flush=True)
@@ -114,14 +163,24 @@ def main() -> None:
         near = [row for row in rows if row["converged"] >= best_n - 1]
         chosen = min(near, key=lambda row: (row["t50"] is None, row["t50"] or 0.0))
         report["controllers"][label] = {"type": kind, "candidates": rows, "chosen": chosen}
+    n_starts = len(grid.points(system.initial_names))
     out.mkdir(parents=True, exist_ok=True)
     (out / "tuning.json").write_text(json.dumps(report, indent=2) + "\n")
     lines = [
         f"# Tuning: {cls.name} / {bench.name}",
         "",
-        f"`python scripts/tune.py --benchmark {bench.name} --samples {args.samples} "
-        f"--seed {args.seed}`: every controller's candidates on the same {args.samples} "
-        f"random starts (seed {args.seed}) in the grid's box, disjoint from the reported "
+        (
+            f"`python scripts/tune.py --system {cls.name} --benchmark {bench.name} "
+            f"--samples {args.samples} --seed {args.seed}`: every controller's candidates on "
+            f"the same {args.samples} random starts (seed {args.seed}) in the grid's box, "
+            "disjoint from the reported "
+            if args.starts == "random"
+            else f"`python scripts/tune.py --system {cls.name} --benchmark {bench.name} "
+            f"--starts midpoints --keep {','.join(keep)}`: every controller's candidates on "
+            f"the same {n_starts} starts, the midpoints between the reported lattice's points "
+            f"(the axes {', '.join(keep) or 'none'} kept as reported), disjoint from the "
+            "reported "
+        ),
         f"lattice; horizon {bench.horizon} s, tolerances {bench.tolerance}. Objective: "
         f"{report['objective']}. The chosen gains (**bold**) are those of "
         f"benchmarks/{cls.name}/{bench.name}.toml.",

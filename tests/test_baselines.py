@@ -4,7 +4,7 @@ laws stabilise the ideal unicycle (no MuJoCo) as their papers prove."""
 import numpy as np
 import pytest
 
-from nsa.control import Aicardi, Astolfi
+from nsa.control import Aicardi, Astolfi, JacobianTranspose
 from nsa.control.unicycle_polar import polar_error, wrap
 from nsa.kinematic import converged, simulate
 from nsa.systems import get_system
@@ -49,3 +49,98 @@ def test_a_jacobian_of_another_system_is_refused():
         Aicardi().check_dimensions(4, 2)
     with pytest.raises(ValueError, match="k_beta < 0"):
         Astolfi(k_beta=0.5)
+
+
+# ---- the baselines of the tailed robot and the underwater vehicle ---------------------------
+
+
+def test_aicardi_with_drift_is_the_published_law_less_the_drifts_cancellation():
+    # Aicardi et al. (1995), eqs. written out here from the pose itself (not polar_error):
+    # v = gamma rho cos(alpha), omega = k alpha + gamma cos(alpha) sin(alpha) / alpha
+    # (alpha + h theta); the current w along the heading (c, s) is fed forward: v -= c w_x +
+    # s w_y, and the drift has no heading part.
+    rng = np.random.default_rng(7)
+    x = starts(300, seed=3)
+    f = np.c_[rng.uniform(-0.5, 0.5, (300, 2)), np.zeros(300)]
+    law = Aicardi(k_v=0.3, k_a=1.7, h=2.5)
+    u = law.command(UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x), f)
+    dx, dy = TARGET[0] - x[:, 0], TARGET[1] - x[:, 1]
+    rho = np.hypot(dx, dy)
+    theta = np.arctan2(dy, dx) - TARGET[2]  # robot -> goal, in the target's frame
+    phi = x[:, 2] - TARGET[2]
+    alpha = np.angle(np.exp(1j * (theta - phi)))
+    theta = np.angle(np.exp(1j * theta))
+    c, s = np.cos(x[:, 2]), np.sin(x[:, 2])
+    v = 0.3 * rho * np.cos(alpha) - (c * f[:, 0] + s * f[:, 1])
+    w = 1.7 * alpha + 0.3 * np.cos(alpha) * np.sin(alpha) / alpha * (alpha + 2.5 * theta)
+    assert np.allclose(u, np.c_[v, w], atol=1e-9)
+
+
+def random_jacobians(B, n=3, m=2, seed=0):
+    return np.random.default_rng(seed).normal(size=(B, n, m))
+
+
+def test_jacobian_transpose_is_the_published_law_and_descends_the_error():
+    rng = np.random.default_rng(11)
+    J = random_jacobians(200)
+    e, f = rng.normal(size=(200, 3)), rng.normal(size=(200, 3))
+    law = JacobianTranspose(k=2.5)
+    u = law.command(e, J, f)
+    # u = k J^T e - J^+ f, J^+ by numpy's SVD pseudo-inverse, one point at a time
+    want = np.array([2.5 * Ji.T @ ei - np.linalg.pinv(Ji) @ fi for Ji, ei, fi in zip(J, e, f)])
+    assert np.allclose(u, want, atol=1e-9)
+    # without drift, V = |e|^2 / 2 with edot = -J u: Vdot = -k |J^T e|^2 <= 0
+    u0 = law.command(e, J, np.zeros_like(f))
+    vdot = -np.einsum("bi,bij,bj->b", e, J, u0)
+    assert np.allclose(vdot, -2.5 * np.sum(np.einsum("bij,bi->bj", J, e) ** 2, axis=1))
+    assert (vdot <= 1e-12).all()
+
+
+@pytest.mark.parametrize("k", [0.0, -1.0, np.inf, np.nan, "1", True])
+def test_jacobian_transpose_refuses_bad_gains(k):
+    with pytest.raises(ValueError):
+        JacobianTranspose(k=k)
+
+
+@pytest.mark.parametrize("bad", [{"k_v": 0.0}, {"k_a": -1.0}, {"h": np.inf}, {"k_v": "a"}])
+def test_aicardi_refuses_bad_gains(bad):
+    with pytest.raises(ValueError):
+        Aicardi(**bad)
+
+
+@pytest.mark.parametrize(
+    "system, label", [("tailed_robot", "jacobian_transpose"), ("underwater_vehicle", "aicardi")]
+)
+def test_the_baselines_run_within_the_actuators_limits(system, label):
+    # Through the runner, as in the benchmark: every control sent stays in the admissible
+    # range of that step (the tail's range-keeping range, the thrusters' ctrlrange).
+    from nsa.rollout import rollout
+    from nsa.spec import benchmark_path, load_benchmark
+
+    cls = get_system(system)
+    bench = load_benchmark(benchmark_path(cls, "baselines"))
+    sys_ = bench.make_system(cls)
+    controller = bench.build_controllers()[label]
+    x0 = bench.initial_states(sys_)[::97][:3]
+    worst = []
+
+    def observer(k, batch, diverged):
+        ranges = sys_.control_range(batch)
+        ctrl = np.asarray(batch.ctrl)
+        worst.append(max((ranges[..., 0] - ctrl).max(), (ctrl - ranges[..., 1]).max()))
+
+    r = rollout(
+        sys_,
+        controller,
+        x0,
+        bench.target_state(sys_),
+        0.3,
+        bench.tolerances(sys_),
+        limiting=bench.limiting(label),
+        nthread=1,
+        progress=False,
+        observer=observer,
+    )
+    assert not r.diverged.any() if hasattr(r, "diverged") else True
+    assert max(worst) <= 1e-9
+    assert np.abs(np.asarray(worst)).max() > 0  # the commands reached a limit: not vacuous

@@ -7,13 +7,14 @@ import importlib
 
 from nsa.control.base import BaseController, Controller, InputLimits
 from nsa.control.ikc import IKC
+from nsa.control.jacobian_transpose import JacobianTranspose
 from nsa.control.nsa import NSA
 from nsa.control.qp import NSAQP
 from nsa.control.unicycle_polar import Aicardi, Astolfi
 from nsa.errors import ControllerError
 
 CONTROLLERS: dict[str, type[BaseController]] = {
-    cls.name: cls for cls in (IKC, NSA, NSAQP, Aicardi, Astolfi)
+    cls.name: cls for cls in (IKC, NSA, NSAQP, Aicardi, Astolfi, JacobianTranspose)
 }
 
 
@@ -54,6 +55,7 @@ __all__ = [
     "CONTROLLERS",
     "IKC",
     "InputLimits",
+    "JacobianTranspose",
     "NSA",
     "NSAQP",
     "controller_class",

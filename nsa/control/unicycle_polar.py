@@ -1,5 +1,5 @@
-"""Classic point stabilisers of the unicycle in polar coordinates: the baselines NSA is
-compared with (docs/baselines.md cites and derives them).
+"""Classic point stabilisers of unicycle-like vehicles in polar coordinates: the baselines
+NSA is compared with (docs/baselines.md cites and derives them).
 
 Both act on u = (v, omega) through the same actuators and limits as every controller. They
 need the pose relative to the target, which the controller interface already carries: the
@@ -13,6 +13,12 @@ along the target heading h_d = h + e_heading):
 so rho_dot = -v cos(alpha), alpha_dot = -omega + v sin(alpha) / rho and
 theta_dot = v sin(alpha) / rho. A J of another structure is refused with a ValueError (the
 runner marks the run failed): the law is the unicycle's alone.
+
+A vehicle with drift, xdot = f + J u (the underwater vehicle in a current), gets the law's
+input less the drift's least-squares cancellation, u = u_law - J^+ f: the same feed-forward
+every controller here carries and the runner keeps when it limits a command. It cancels the
+part of f in J's range (the current along the heading); the rest (across it) is left to
+the feedback, as for IKC and NSA. With f = 0 (the unicycle) the laws are as published.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nsa.control.base import BaseController
+from nsa.control.linalg import bmv, left_pinv
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
@@ -43,6 +50,11 @@ def polar_error(e: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     gy = -st * e[:, 0] + ct * e[:, 1]
     theta = np.arctan2(gy, gx)
     return np.hypot(gx, gy), wrap(theta + e[:, 2]), theta  # alpha = theta - phi, phi = -e_h
+
+
+def drift_feedforward(J: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """J^+ f (B, m): the input whose effect cancels the drift f (B, n) in J's range."""
+    return bmv(left_pinv(J), f) if f.any() else np.zeros((len(J), J.shape[-1]))
 
 
 def _check_unicycle(name: str, n: int, m: int) -> None:
@@ -80,10 +92,11 @@ class Aicardi(BaseController):
         rho, alpha, theta = polar_error(e, J)
         c = np.cos(alpha)
         sinc = np.sinc(alpha / np.pi)  # sin(alpha) / alpha, 1 at alpha = 0
-        return np.stack(
+        u = np.stack(
             [self.k_v * rho * c, self.k_a * alpha + self.k_v * c * sinc * (alpha + self.h * theta)],
             axis=-1,
         )
+        return u - drift_feedforward(J, f)
 
 
 @dataclass(frozen=True)
@@ -133,4 +146,5 @@ class Astolfi(BaseController):
         alpha = np.where(back, wrap(alpha + np.pi), alpha)
         beta = np.where(back, wrap(beta + np.pi), beta)
         v = np.where(back, -1.0, 1.0) * self.k_rho * rho
-        return np.stack([v, self.k_alpha * alpha + self.k_beta * beta], axis=-1)
+        u = np.stack([v, self.k_alpha * alpha + self.k_beta * beta], axis=-1)
+        return u - drift_feedforward(J, f)
