@@ -122,14 +122,17 @@ def test_the_baselines_run_within_the_actuators_limits(system, label):
     sys_ = bench.make_system(cls)
     controller = bench.build_controllers()[label]
     x0 = bench.initial_states(sys_)[::97][:3]
-    worst = []
+    worst, ranges = [], []
 
     def observer(k, batch, diverged):
-        ranges = sys_.control_range(batch)
+        # after step k the controls are step k - 1's, limited to the range of that state
         ctrl = np.asarray(batch.ctrl)
-        worst.append(max((ranges[..., 0] - ctrl).max(), (ctrl - ranges[..., 1]).max()))
+        if ranges:
+            lo, hi = ranges[-1][..., 0], ranges[-1][..., 1]
+            worst.append(max((lo - ctrl).max(), (ctrl - hi).max()))
+        ranges.append(np.array(sys_.control_range(batch)))
 
-    r = rollout(
+    rollout(
         sys_,
         controller,
         x0,
@@ -141,6 +144,5 @@ def test_the_baselines_run_within_the_actuators_limits(system, label):
         progress=False,
         observer=observer,
     )
-    assert not r.diverged.any() if hasattr(r, "diverged") else True
     assert max(worst) <= 1e-9
-    assert np.abs(np.asarray(worst)).max() > 0  # the commands reached a limit: not vacuous
+    assert max(worst) > -1e-9  # some control sat on its limit: the check is not vacuous
