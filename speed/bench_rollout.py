@@ -12,6 +12,7 @@ starts in its box) for the same number of steps K = horizon / timestep:
                  without its Python work; on 1 thread and on all threads
   closed loop    `nsa.rollout.rollout` with --controller (NSA), the whole call, and with
                  --compare (e.g. nsa_qp) in the same rounds; on 1 thread and on all
+                 (in lanes, rollout's default, and in one Batch with lanes = 1)
   bare mj_step   `mujoco.mj_step(m, d, nstep=K)`, one MjData per start, one thread: the
                  classic reference
   naive loop     one MjData per simulation, observe, command and step per simulation in
@@ -94,9 +95,10 @@ def bare_mj_step(system, x0, steps):
     return run, lambda: np.stack([d.qpos.copy() for d in datas])
 
 
-def closed_loop(system, bench, label, x0, horizon, nthread):
+def closed_loop(system, bench, label, x0, horizon, nthread, lanes=None):
     """One run of controller `label`: the whole `rollout` call, Batch construction and
-    records included, with the benchmark's sensing and limiting."""
+    records included, with the benchmark's sensing and limiting; `lanes` as rollout's
+    (None: its default, one lane per thread on big batches)."""
     target, tolerance = bench.target_state(system), bench.tolerances(system)
     controller = bench.build_controllers()[label]
 
@@ -112,6 +114,7 @@ def closed_loop(system, bench, label, x0, horizon, nthread):
             sensing=bench.sensing,
             limiting=bench.limiting(label),
             nthread=nthread,
+            lanes=lanes,
             progress=False,
         )
         return time.perf_counter() - start
@@ -246,6 +249,12 @@ def main() -> None:
             steps,
             n,
         ),
+        "closed_loop_all_one_batch": (
+            f"closed loop ({args.controller}), all threads, one Batch (lanes = 1)",
+            closed_loop(system, bench, args.controller, x0, args.horizon, 0, lanes=1),
+            steps,
+            n,
+        ),
         "mj_step_1": ("bare mj_step, 1 thread", mj_step, steps, n),
         "naive_1": (
             f"naive Python loop, 1 thread ({len(naive_x0)} starts, {naive_steps} steps)",
@@ -285,6 +294,11 @@ def main() -> None:
             "closed_loop_all",
             "bare_batch_all",
         ),
+        "one_batch_over_bare_batch_all": (
+            "closed loop, one Batch / bare Batch, all threads",
+            "closed_loop_all_one_batch",
+            "bare_batch_all",
+        ),
         "closed_loop_over_batch_per_step_1": (
             "closed loop / Batch per step, 1 thread",
             "closed_loop_1",
@@ -314,6 +328,11 @@ def main() -> None:
             "speed-up from threads, closed loop (1 / all)",
             "closed_loop_1",
             "closed_loop_all",
+        ),
+        "threads_speedup_one_batch": (
+            "speed-up from threads, closed loop in one Batch (1 / all)",
+            "closed_loop_1",
+            "closed_loop_all_one_batch",
         ),
         "naive_over_closed_loop_1": (
             "naive loop / closed loop, 1 thread",
