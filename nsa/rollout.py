@@ -159,15 +159,41 @@ def _warning_reason(before: np.ndarray, now: np.ndarray) -> np.ndarray:
     )
 
 
-class Measurement:
-    """What the controller is given: the true observation `lag` steps late, plus noise."""
+def _splitmix(z: np.ndarray) -> np.ndarray:
+    """The splitmix64 finaliser, a bijection of uint64 that mixes every bit (wraps mod 2^64)."""
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
 
-    def __init__(self, system: System, sensing: Sensing, B: int):
+
+def point_normals(seed: int, points: np.ndarray, draw: int, n: int) -> np.ndarray:
+    """Standard normals (B, n), a pure function of (seed, global point index, draw number,
+    component): counter-based, so that a point's noise does not depend on which other
+    points share its batch, and a sweep split into chunks senses what it does whole."""
+    # uint64 arrays throughout: numpy wraps array arithmetic silently, scalars would warn
+    key = _splitmix(np.array([seed], dtype=np.uint64) ^ np.uint64(0x9E3779B97F4A7C15))
+    key = _splitmix(_splitmix(key ^ np.asarray(points, dtype=np.uint64)) ^ np.uint64(draw))
+    lanes = np.arange(2 * n, dtype=np.uint64) * np.uint64(0xD1B54A32D192ED03)
+    bits = _splitmix(key[:, None] ^ lanes) >> np.uint64(11)  # 53 random bits each
+    u = bits.astype(float) * 2.0**-53
+    radius = np.sqrt(-2.0 * np.log(1.0 - u[:, :n]))  # Box-Muller; 1 - u in (0, 1]
+    return radius * np.cos(2.0 * np.pi * u[:, n:])
+
+
+class Measurement:
+    """What the controller is given: the true observation `lag` steps late, plus noise.
+
+    The noise of point i at its d-th reading is drawn from (seed, first + i, d) alone
+    (point_normals), whatever batch the point runs in."""
+
+    def __init__(self, system: System, sensing: Sensing, B: int, first: int = 0):
         self.lag = sensing.delay_steps(system.dt)
         self.past: deque[Observation] = deque(maxlen=self.lag + 1)
         self.std = system.to_internal(sensing.noise_std(system.state_names))
-        self.rng = np.random.default_rng(sensing.seed) if self.std.any() else None
-        self.B = B
+        self.noisy = bool(self.std.any())
+        self.seed = sensing.seed
+        self.points = first + np.arange(B)  # global indices of the batch's points
+        self.draws = 0
 
     def record(self, obs: Observation) -> None:
         """Every step's true observation; copies, as the next step overwrites the batch."""
@@ -176,8 +202,9 @@ class Measurement:
     def read(self) -> Observation:
         """The measurement a command is computed from: `lag` steps ago (or the first)."""
         obs = self.past[0]
-        if self.rng is not None:
-            noise = self.std * self.rng.standard_normal((self.B, len(self.std)))
+        if self.noisy:
+            noise = self.std * point_normals(self.seed, self.points, self.draws, len(self.std))
+            self.draws += 1
             obs = obs._replace(x=obs.x + noise)
         return obs
 
@@ -197,6 +224,7 @@ def rollout(
     nthread: int = 0,
     progress: bool = True,
     desc: str | None = None,
+    first_point: int = 0,
     observer: Callable[[int, mujoco.batch.Batch, np.ndarray], None] | None = None,
 ) -> Rollout:
     """Run `controller` on `system` from every initial condition x0 (B, n or n + setup)
@@ -206,7 +234,8 @@ def rollout(
     States are recorded every few steps: at most `record_samples` per simulation and at
     most `record_mb` megabytes in all, whichever is coarser. `observer(k, batch, diverged)`,
     if given, sees the batch after every step k (k = 0 before the first) and which
-    simulations have diverged by then, e.g. to render frames.
+    simulations have diverged by then, e.g. to render frames. `first_point`: the global
+    index of x0[0] in its sweep, which keys each point's sensor noise (Measurement).
     """
     if not (math.isfinite(horizon) and horizon > 0):
         raise ValueError(f"horizon must be positive and finite, got {horizon}")
@@ -248,7 +277,7 @@ def rollout(
         failures.mark(warnings.any(axis=1), _warning_reason(np.zeros_like(warnings), warnings))
     seen = failures.count
     alive_ids = np.flatnonzero(~failures.diverged) if seen else None  # None: all, fast path
-    sensor = Measurement(system, sensing, B)
+    sensor = Measurement(system, sensing, B, first_point)
     tracker = Tracker(B, tolerance, system.dt, steps)
     command = np.zeros((B, model.nu))
     fault = None  # the controller's failure, if it fails as a whole
