@@ -13,17 +13,20 @@ import sys
 import time
 from pathlib import Path
 
-from nsa import __version__, cli, report, results
+from nsa import __version__, cli, report, results, scale
+from nsa.backends import Backend
 from nsa.cli import OneLineParser, UsageError, add_benchmark_options, configure
 from nsa.errors import BenchmarkError
 from nsa.spec import DEFAULT_TAG, benchmark_files, load_benchmark
-from nsa.sweep import sweep
 from nsa.systems import get_system
 
 # Exit codes: 2 bad input (before anything runs), 3 rendering failed after the sweep, 4 a
 # controller failed at run time (raised, or gave u of the wrong shape): its points are
-# diverged with the reason, and every controller's results are written.
+# diverged with the reason, and every controller's results are written. 5: chunks still
+# failed after their retries: the other controllers' results are written, the failed
+# controllers' finished chunks kept, and `--resume OUT` completes the sweep.
 CONTROLLER_FAILED = 4
+CHUNKS_FAILED = 5
 
 
 def parser() -> argparse.ArgumentParser:
@@ -58,7 +61,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--out", type=Path, help="output folder (default runs/SYSTEM/BENCHMARK under this folder)"
     )
-    p.add_argument("--threads", type=int, default=0, help="simulation threads (0: all CPUs)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        help="simulation threads per process (0: all CPUs; default 0 here, 1 in each worker)",
+    )
+    add_scale_options(p)
     p.add_argument(
         "--record-mb", type=float, default=64.0, help="memory bound of the recorded trajectories"
     )
@@ -71,6 +79,50 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
+
+
+def add_scale_options(p: argparse.ArgumentParser) -> None:
+    """How the sweep's chunks run (README, "Scaling out")."""
+    p.add_argument(
+        "--chunk-size",
+        type=int,
+        default=scale.DEFAULT_CHUNK_SIZE,
+        metavar="N",
+        help=f"initial states per chunk, the unit of work (default {scale.DEFAULT_CHUNK_SIZE})",
+    )
+    p.add_argument("--backend", choices=("local", "dask"), default="local", help="where chunks run")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="worker processes (local: 0, the default, runs here; dask: the LocalCluster's)",
+    )
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="a Dask scheduler (default: a LocalCluster)"
+    )
+    p.add_argument(
+        "--retries", type=int, default=2, help="retries of a failed chunk per run (default 2)"
+    )
+    p.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="continue the interrupted sweep in DIR (same options as it was started with)",
+    )
+
+
+def check_scale_options(args: argparse.Namespace) -> None:
+    if args.chunk_size < 1:
+        raise UsageError(f"--chunk-size must be at least 1, got {args.chunk_size}")
+    if args.workers < 0:
+        raise UsageError(f"--workers must be 0 or more, got {args.workers}")
+    if args.retries < 0:
+        raise UsageError(f"--retries must be 0 or more, got {args.retries}")
+    if args.scheduler is not None and args.backend != "dask":
+        raise UsageError("--scheduler is for --backend dask")
+    if args.resume is not None and args.out is not None and args.out != args.resume:
+        raise UsageError("--resume DIR writes to DIR: give --out DIR or neither")
 
 
 def listing(system_name: str) -> str:
@@ -99,26 +151,45 @@ def main(argv: list[str] | None = None) -> int:
             )
         if args.render < 0:
             raise UsageError(f"--render needs K >= 0, got {args.render}")
-        if args.threads < 0:
+        if args.threads is not None and args.threads < 0:
             raise UsageError(f"--threads must be 0 (all CPUs) or more, got {args.threads}")
         if not (math.isfinite(args.record_mb) and args.record_mb > 0):
             raise UsageError(f"--record-mb must be positive and finite, got {args.record_mb}")
-        out = args.out or Path("runs") / system.name / bench.name
+        check_scale_options(args)
+        out = args.resume or args.out or Path("runs") / system.name / bench.name
         results.check_writable(out)
+        backend = Backend(args.backend, args.workers, args.scheduler)
+        start = time.perf_counter()
+        outcome = scale.run(
+            system,
+            bench,
+            out,
+            backend,
+            chunk_size=args.chunk_size,
+            retries=args.retries,
+            resume=args.resume is not None,
+            threads=args.threads,
+            record_mb=args.record_mb,
+            progress=not args.quiet,
+            command=results.command_line(argv),
+            benchmark_file=spec,
+        )
     except BenchmarkError as err:
         print(f"nsa.bench: error: {err}", file=sys.stderr)
         return 2
-
-    start = time.perf_counter()
-    summary, initial, rollouts = sweep(
-        system,
-        bench,
-        benchmark_file=spec,
-        threads=args.threads,
-        record_mb=args.record_mb,
-        progress=not args.quiet,
-    )
     wall = time.perf_counter() - start
+    rollouts, initial, st = outcome.rollouts, outcome.initial, outcome.stats
+    print(
+        f"{st['chunks']} chunks: {st['reused']} finished before, {st['ran']} run, "
+        f"{st['retried']} retried, {st['failed']} failed, {st['corrupt']} unreadable "
+        f"result files recomputed, {st['stale_removed']} stale temporary files removed"
+    )
+    for cid, error in outcome.failed.items():
+        print(f"nsa.bench: error: chunk {cid} failed: {error}", file=sys.stderr)
+    if outcome.summary is None:
+        print(f"nsa.bench: no controller finished; resume with --resume {out}", file=sys.stderr)
+        return CHUNKS_FAILED
+    summary = outcome.summary
     summary["command"] = results.command_line(argv)
     results.write(out, summary, initial, rollouts)
     report.write(out)
@@ -126,6 +197,13 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"\n{len(initial)} points x {len(rollouts)} controllers in {wall:.1f} s; results in {out}/"
     )
+    if outcome.failed:
+        print(
+            f"nsa.bench: error: {len(outcome.failed)} chunks failed; the finished "
+            f"controllers' results are in {out}/; complete them with --resume {out}",
+            file=sys.stderr,
+        )
+        return CHUNKS_FAILED
     failed = {label: r.error for label, r in rollouts.items() if r.error is not None}
     for label, error in failed.items():
         print(

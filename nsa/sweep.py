@@ -9,6 +9,7 @@ turns the rollouts into the summary that summary.json holds.
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 from datetime import UTC, datetime
 from pathlib import Path
@@ -33,12 +34,17 @@ def run_block(
     threads: int = 0,
     record_mb: float = 64.0,
     progress: bool = False,
+    total_points: int | None = None,
 ) -> Rollout:
     """Controller `label` of `benchmark` (Benchmark.to_json) on starts [start, stop), on
-    the system's own model or on the MJCF `model_file`."""
+    the system's own model or on the MJCF `model_file`. With `total_points` (the sweep's
+    size) the block records the samples the whole sweep in one batch would, so that blocks
+    merge into exactly that sweep's records."""
     bench = benchmark_from_dict(benchmark, f"benchmark {benchmark.get('name')}")
     system = bench.make_system(get_system(system_name), model_file)
     x0 = bench.initial_states(system)[start:stop]
+    if total_points is not None:
+        record_mb = block_record_mb(system, bench.horizon, len(x0), total_points, record_mb)
     return rollout(
         system,
         bench.build_controllers()[label],
@@ -52,7 +58,27 @@ def run_block(
         nthread=threads,
         progress=progress,
         desc=f"{system.name}/{label} ({len(x0)} points)",
+        first_point=start,
     )
+
+
+RECORD_SAMPLES = 400  # rollout's default record_samples
+
+
+def block_record_mb(
+    system: System, horizon: float, block: int, total: int, record_mb: float
+) -> float:
+    """The record_mb that makes rollout sample a block of `block` points every `every`
+    steps, `every` being what it picks for all `total` points under `record_mb`: the
+    samples (times, and the time to enter the neighbourhood, read from them) then do not
+    depend on the chunking. Mirrors rollout's rule; the chunking tests catch a drift."""
+    steps = max(1, round(horizon / system.dt))
+    by_count = math.ceil((steps + 1) / RECORD_SAMPLES)
+    every = max(by_count, math.ceil((steps + 1) * total * system.n * 4 / (record_mb * 2**20)))
+    if every == by_count:
+        return math.inf  # the memory term is then 0 and the sample count decides
+    # half a step short of `every`, so that rounding cannot tip rollout's ceil either way
+    return (steps + 1) * block * system.n * 4 / ((every - 0.5) * 2**20)
 
 
 def null_line_distance(system: System, target: np.ndarray, final_state: np.ndarray):

@@ -1,0 +1,78 @@
+"""Where chunks run: here (`local`, no workers), a local process pool (`local`, --workers N)
+or a Dask cluster (`dask`: --scheduler ADDRESS, or a LocalCluster of --workers processes).
+
+Each back end is a concurrent.futures.Executor; `Backend.executor()` makes a fresh one, as
+a process pool whose worker died is broken for good and must be replaced.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+
+from nsa.errors import UsageError
+
+
+class InProcess(Executor):
+    """Runs each chunk at once in this process, as a sweep always did."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except Exception as err:  # the chunk's failure, reported through its future
+            future.set_exception(err)
+        return future
+
+
+class Backend:
+    def __init__(self, kind: str, workers: int, scheduler: str | None = None):
+        self.kind, self.workers, self.scheduler = kind, workers, scheduler
+        self._cluster = self._client = None
+        if kind == "dask":
+            try:
+                import distributed  # noqa: F401  (lazily: an optional extra)
+            except ImportError:
+                raise UsageError(
+                    "--backend dask needs Dask: pip install 'nsa[dask]' (dask[distributed])"
+                ) from None
+
+    @property
+    def in_process(self) -> bool:
+        return self.kind == "local" and self.workers == 0
+
+    @property
+    def slots(self) -> int:
+        """How many chunks to keep in flight."""
+        if self.in_process:
+            return 1
+        if self._client is not None:
+            return max(1, sum(self._client.nthreads().values()))
+        return self.workers
+
+    def executor(self) -> Executor:
+        if self.in_process:
+            return InProcess()
+        if self.kind == "local":
+            # spawn: a fresh interpreter per worker, no forked MuJoCo or thread state
+            ctx = multiprocessing.get_context("spawn")
+            return ProcessPoolExecutor(self.workers, mp_context=ctx)
+        if self._client is None:
+            from distributed import Client, LocalCluster
+
+            if self.scheduler is None:
+                self._cluster = LocalCluster(
+                    n_workers=self.workers or 2,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                )
+            self._client = Client(self.scheduler or self._cluster)
+        return self._client.get_executor(pure=False)
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()

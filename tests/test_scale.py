@@ -1,0 +1,188 @@
+"""Sweeps in chunks: the same results whatever the chunking and back end, and resumed to the
+same results after a worker died, a chunk raised, or a result file was left half-written.
+
+"Identical" here is bit-identical in what a sweep computes: summary.json's "controllers"
+(compared as JSON text), points.json (as bytes) and every trajectory array. The rest of
+summary.json (date, machine, command) says how and when it ran and differs legitimately.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from nsa import bench, results
+
+# A tiny noisy, delayed grid: 9 starts, 0.3 s; the noise makes chunking invariance a test
+# of the per-point noise keys, not only of independent simulations.
+SWEEP = [
+    "unicycle",
+    "--grid",
+    "--size",
+    "3",
+    "--horizon",
+    "0.3",
+    "--noise",
+    "x=0.01",
+    "--noise",
+    "heading=0.5",
+    "--control-period",
+    "0.004",
+    "--delay",
+    "0.004",
+    "--threads",
+    "1",
+    "--quiet",
+]
+
+
+def outcome(out):
+    """What must not depend on how the sweep ran."""
+    controllers = json.dumps(results.read_summary(out)["controllers"], sort_keys=True)
+    points = (out / "points.json").read_bytes()
+    return controllers, points, results.read_trajectories(out)
+
+
+def same(a, b):
+    assert a[0] == b[0], "summary controllers differ"
+    assert a[1] == b[1], "points.json differs"
+    assert a[2].keys() == b[2].keys()
+    for k in a[2]:
+        np.testing.assert_array_equal(a[2][k], b[2][k])
+
+
+def run(out, *extra):
+    return bench.main([*SWEEP, "--out", str(out), *extra])
+
+
+def run_cli(out, *extra, fault=None):
+    env = {k: v for k, v in os.environ.items() if k != "NSA_FAULT"}
+    if fault:
+        env["NSA_FAULT"] = fault
+    return subprocess.run(
+        [sys.executable, "-m", "nsa.bench", *SWEEP, "--out", str(out), *extra],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+
+
+def manifest(out):
+    return {c["id"]: c for c in json.loads((out / "manifest.json").read_text())["chunks"]}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reference")
+    assert run(out) == 0  # one chunk per controller: the sweep as one batch
+    return outcome(out)
+
+
+def test_same_sweep_twice_is_identical(tmp_path, reference):
+    assert run(tmp_path / "again") == 0
+    same(outcome(tmp_path / "again"), reference)
+
+
+@pytest.mark.parametrize("size", [1, 3])
+def test_chunking_does_not_change_the_results(tmp_path, reference, size):
+    assert run(tmp_path, "--chunk-size", str(size)) == 0
+    assert len(manifest(tmp_path)) == 2 * -(-9 // size)  # two controllers
+    same(outcome(tmp_path), reference)
+
+
+def test_local_workers_give_the_same_results(tmp_path, reference):
+    assert run(tmp_path / "one", "--workers", "1", "--chunk-size", "3") == 0
+    assert run(tmp_path / "two", "--workers", "2", "--chunk-size", "3") == 0
+    same(outcome(tmp_path / "one"), reference)
+    same(outcome(tmp_path / "two"), reference)
+
+
+def test_dask_local_cluster_gives_the_same_results(tmp_path, reference):
+    pytest.importorskip("distributed", reason="dask[distributed] is not installed")
+    args = ["--backend", "dask", "--workers", "2", "--chunk-size", "3"]
+    assert run(tmp_path, *args) == 0
+    same(outcome(tmp_path), reference)
+
+
+def test_worker_killed_mid_sweep_is_resumed(tmp_path, reference):
+    # Here the worker is this process: it dies in the third chunk, with two done.
+    died = run_cli(tmp_path, "--chunk-size", "3", fault="nsa.0-3:exit")
+    assert died.returncode == 70, died.stderr
+    states = {k: c["state"] for k, c in manifest(tmp_path).items()}
+    assert states == {"ikc.0-3": "done", "ikc.3-6": "done", "ikc.6-9": "done"} | {
+        "nsa.0-3": "pending",
+        "nsa.3-6": "pending",
+        "nsa.6-9": "pending",
+    }
+    resumed = run_cli(tmp_path, "--resume", str(tmp_path), "--chunk-size", "3")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "6 chunks: 3 finished before, 3 run, 0 retried, 0 failed" in resumed.stdout
+    same(outcome(tmp_path), reference)
+
+
+def test_worker_killed_in_a_pool_is_retried(tmp_path, reference):
+    done = run_cli(tmp_path, "--workers", "2", "--chunk-size", "3", fault="ikc.3-6:exit")
+    assert done.returncode == 0, done.stderr
+    assert manifest(tmp_path)["ikc.3-6"]["attempts"] == 2
+    assert "0 failed" in done.stdout and " 0 retried" not in done.stdout
+    same(outcome(tmp_path), reference)
+
+
+def test_chunk_that_raises_is_retried(tmp_path, reference, monkeypatch, capsys):
+    monkeypatch.setenv("NSA_FAULT", "nsa.3-6:raise")
+    assert run(tmp_path, "--chunk-size", "3") == 0
+    assert "6 chunks: 0 finished before, 6 run, 1 retried, 0 failed" in capsys.readouterr().out
+    entry = manifest(tmp_path)["nsa.3-6"]
+    assert (entry["state"], entry["attempts"]) == ("done", 2)
+    same(outcome(tmp_path), reference)
+
+
+def test_chunk_failing_past_its_retries_is_reported_then_resumed(
+    tmp_path, reference, monkeypatch, capsys
+):
+    monkeypatch.setenv("NSA_FAULT", "nsa.3-6:raise")
+    assert run(tmp_path, "--chunk-size", "3", "--retries", "0") == bench.CHUNKS_FAILED
+    err = capsys.readouterr().err
+    assert "chunk nsa.3-6 failed: RuntimeError: injected fault in chunk nsa.3-6" in err
+    entry = manifest(tmp_path)["nsa.3-6"]
+    assert (entry["state"], entry["attempts"]) == ("failed", 1)
+    summary = results.read_summary(tmp_path)  # the finished controller is written
+    assert list(summary["controllers"]) == ["ikc"]
+    assert run(tmp_path, "--resume", str(tmp_path)) == 0
+    assert "6 chunks: 5 finished before, 1 run" in capsys.readouterr().out
+    same(outcome(tmp_path), reference)
+
+
+def test_half_written_result_files_are_recomputed(tmp_path, reference):
+    # A crash while writing: half a temporary file, the process gone.
+    crashed = run_cli(tmp_path, "--chunk-size", "3", fault="ikc.6-9:partial")
+    assert crashed.returncode == 70, crashed.stderr
+    assert len(list((tmp_path / "chunks").glob(".ikc.6-9.npz.*.tmp"))) == 1
+    resumed = run_cli(tmp_path, "--resume", str(tmp_path))
+    assert resumed.returncode == 0, resumed.stderr
+    assert "2 finished before, 4 run" in resumed.stdout
+    assert "1 stale temporary files removed" in resumed.stdout
+    same(outcome(tmp_path), reference)
+    # A finished file cut short afterwards (a bad copy, a full disk): found and rerun.
+    path = tmp_path / "chunks" / "nsa.0-3.npz"
+    path.write_bytes(path.read_bytes()[:-100])
+    resumed = run_cli(tmp_path, "--resume", str(tmp_path))
+    assert resumed.returncode == 0, resumed.stderr
+    assert "5 finished before, 1 run, 0 retried, 0 failed, 1 unreadable" in resumed.stdout
+    same(outcome(tmp_path), reference)
+
+
+def test_resume_refuses_another_sweeps_folder(tmp_path):
+    assert run(tmp_path) == 0
+    proc = subprocess.run(
+        [sys.executable, "-m", "nsa.bench", *SWEEP, "--horizon", "0.2"]
+        + ["--resume", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert "different sweep (benchmark differ" in proc.stderr
