@@ -81,6 +81,17 @@ def reference(tmp_path_factory):
     return outcome(out)
 
 
+def test_chunking_keeps_the_samples_a_memory_bound_sets(tmp_path):
+    # --record-mb so small that the memory bound, not the sample count, thins the records:
+    # each chunk must thin them as the whole sweep does (sweep.block_record_mb).
+    tight = ["--record-mb", "0.001"]
+    assert run(tmp_path / "whole", *tight) == 0
+    assert run(tmp_path / "chunks", *tight, "--chunk-size", "2") == 0
+    whole = outcome(tmp_path / "whole")
+    assert whole[2]["times"].size < 20  # thinned, every 16th of 151 steps or so
+    same(outcome(tmp_path / "chunks"), whole)
+
+
 def test_same_sweep_twice_is_identical(tmp_path, reference):
     assert run(tmp_path / "again") == 0
     same(outcome(tmp_path / "again"), reference)
