@@ -1,8 +1,9 @@
 """Where chunks run: here (`local`, no workers), a local process pool (`local`, --workers N)
 or a Dask cluster (`dask`: --scheduler ADDRESS, or a LocalCluster of --workers processes).
 
-Each back end is a concurrent.futures.Executor; `Backend.executor()` makes a fresh one, as
-a process pool whose worker died is broken for good and must be replaced.
+Each back end is a concurrent.futures.Executor, kept (warm) from one sweep to the next
+until `close()`; `executor(fresh=True)` replaces a process pool whose worker died, as such
+a pool is broken for good.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ class InProcess(Executor):
 class Backend:
     def __init__(self, kind: str, workers: int, scheduler: str | None = None):
         self.kind, self.workers, self.scheduler = kind, workers, scheduler
-        self._cluster = self._client = None
+        self._cluster = self._client = self._executor = None
         if kind == "dask":
             try:
                 import distributed  # noqa: F401  (lazily: an optional extra)
@@ -50,7 +51,15 @@ class Backend:
             return max(1, sum(self._client.nthreads().values()))
         return self.workers
 
-    def executor(self) -> Executor:
+    def executor(self, fresh: bool = False) -> Executor:
+        if fresh and self._executor is not None:
+            self._executor.shutdown(wait=False, cancel_futures=True)
+            self._executor = None
+        if self._executor is None:
+            self._executor = self._make()
+        return self._executor
+
+    def _make(self) -> Executor:
         if self.in_process:
             return InProcess()
         if self.kind == "local":
@@ -72,6 +81,9 @@ class Backend:
         return self._client.get_executor(pure=False)
 
     def close(self) -> None:
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor = None
         if self._client is not None:
             self._client.close()
         if self._cluster is not None:

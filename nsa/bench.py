@@ -160,20 +160,23 @@ def main(argv: list[str] | None = None) -> int:
         results.check_writable(out)
         backend = Backend(args.backend, args.workers, args.scheduler)
         start = time.perf_counter()
-        outcome = scale.run(
-            system,
-            bench,
-            out,
-            backend,
-            chunk_size=args.chunk_size,
-            retries=args.retries,
-            resume=args.resume is not None,
-            threads=args.threads,
-            record_mb=args.record_mb,
-            progress=not args.quiet,
-            command=results.command_line(argv),
-            benchmark_file=spec,
-        )
+        try:
+            outcome = scale.run(
+                system,
+                bench,
+                out,
+                backend,
+                chunk_size=args.chunk_size,
+                retries=args.retries,
+                resume=args.resume is not None,
+                threads=args.threads,
+                record_mb=args.record_mb,
+                progress=not args.quiet,
+                command=results.command_line(argv),
+                benchmark_file=spec,
+            )
+        finally:
+            backend.close()
     except BenchmarkError as err:
         print(f"nsa.bench: error: {err}", file=sys.stderr)
         return 2

@@ -173,10 +173,7 @@ def _execute(todo, task, backend, manifest, retries, parts, progress) -> dict[st
                 for c in running.values():  # their results were lost with it
                     queue.insert(0, c)
                 running.clear()
-                executor.shutdown(wait=False, cancel_futures=True)
-                executor = backend.executor()
+                executor = backend.executor(fresh=True)
     finally:
         bar.close()
-        executor.shutdown(wait=True)
-        backend.close()
     return counts
