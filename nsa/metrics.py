@@ -28,6 +28,7 @@ class Tracker:
     def __init__(self, n_points: int, tolerance: np.ndarray, dt: float, horizon_steps: int = 0):
         self.tolerance = np.asarray(tolerance, dtype=float)
         self.dt = dt
+        self.horizon_steps = horizon_steps
         # Delta: the max of each measure over steps k >= window_start
         self.window_start = math.floor((1.0 - FINAL_WINDOW) * horizon_steps)
         self.neighbourhood = np.full((n_points, len(self.tolerance)), -np.inf)
@@ -77,6 +78,23 @@ class Tracker:
         self.effort += power * self.dt
         self.active_steps += 1 if active is None else active
         self.steps += 1
+
+    def hold(self, k: int, measured: np.ndarray, active: np.ndarray | None = None) -> None:
+        """The steps after k to the horizon at the measures (B, M) of step k, unactuated:
+        what `observe` and `actuate` would record if every state stayed as it is."""
+        rest = self.horizon_steps - k
+        if rest <= 0:
+            return
+        outside = (measured >= self.tolerance).any(axis=-1) | ~np.isfinite(measured).all(axis=-1)
+        self.last_outside[outside] = self.horizon_steps
+        if self.horizon_steps >= self.window_start:
+            np.maximum(
+                self.neighbourhood,
+                np.where(np.isfinite(measured), measured, np.inf),
+                out=self.neighbourhood,
+            )
+        self.active_steps += rest if active is None else rest * active
+        self.steps += rest
 
     def count(self, events: dict[str, np.ndarray], diverged: np.ndarray) -> None:
         """One step's controller events, each (B,) bool; diverged points are not counted."""

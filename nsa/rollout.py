@@ -299,6 +299,7 @@ def rollout(
             max(1, threads // lanes) if lanes > 1 else nthread,
             bar if i == 0 else None,
             observer,
+            first_point + int(part[0]) if len(part) else first_point,
         )
 
     parts = np.array_split(np.arange(B), lanes)
@@ -350,9 +351,11 @@ def _closed_loop(
     nthread: int,
     bar,
     observer,
+    first_point: int,
 ) -> Rollout:
     """One lane of `rollout`: the starts x0 in one Batch, stepped `steps` times, the
-    states recorded at the steps `sampled`; `bar`, if given, shows its progress."""
+    states recorded at the steps `sampled`; `bar`, if given, shows its progress;
+    `first_point` is the global index of x0's first start (for its sensing noise)."""
     B, n = x0.shape[0], system.n
     model = system.model
     hold = sensing.hold_steps(system.dt)
@@ -404,6 +407,16 @@ def _closed_loop(
             trajectory[diverged, sample] = np.nan
             sample = min(sample + 1, len(sampled) - 1)
         if k == steps or stopped.all():
+            if k < steps:  # all stopped early: each state holds to the end, as it would
+                # in a bigger batch with others still running, so that the records do not
+                # depend on the company a point keeps (lanes, chunks)
+                tracker.hold(k, measured, None if not scored.any() else ~stopped)
+                later = np.flatnonzero(sampled > k)
+                for j in later:
+                    tracker.sample(int(sampled[j]), measured)
+                held = system.to_display(obs.x)
+                held[diverged] = np.nan
+                trajectory[:, later] = held[:, None].astype(np.float32)
             break
 
         sensor.record(obs)

@@ -7,11 +7,13 @@ from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import SYSTEMS
 
-# Every system's benchmarks, and those whose system keeps state per batch (a current that
-# varies in space, an online current estimate): each lane needs its own.
-CASES = [(name, None) for name in SYSTEMS] + [
-    ("underwater_vehicle", "vortex"),
-    ("underwater_vehicle", "current_estimated"),
+# Every system's default benchmark, those whose system keeps state per batch (a current
+# that varies in space, an online current estimate: each lane needs its own), and a jump,
+# whose runs stop at touchdown, so that a lane can end before another.
+CASES = [(name, None, 0.4) for name in SYSTEMS] + [
+    ("underwater_vehicle", "vortex", 0.4),
+    ("underwater_vehicle", "current_estimated", 0.4),
+    ("tailed_robot", "jump", 1.5),
 ]
 
 
@@ -37,9 +39,10 @@ def run(name, benchmark, lanes, points=12, horizon=0.4):
     )
 
 
-@pytest.mark.parametrize("name,benchmark", CASES)
-def test_lanes_give_the_outcome_of_one_batch(name, benchmark):
-    one, three = run(name, benchmark, 1), run(name, benchmark, 3)
+@pytest.mark.parametrize("name,benchmark,horizon", CASES)
+def test_lanes_give_the_outcome_of_one_batch(name, benchmark, horizon):
+    one = run(name, benchmark, 1, horizon=horizon)
+    three = run(name, benchmark, 3, horizon=horizon)
     assert one.records.keys() == three.records.keys()
     for key, value in one.records.items():
         np.testing.assert_array_equal(value, three.records[key], err_msg=key)
