@@ -5,7 +5,14 @@ import pytest
 
 from nsa.control import IKC, NSA
 from nsa.control.linalg import bdot, bmv, left_pinv, null_direction
-from nsa.control.nsa import MAX_SWITCH_ANGLE, avoidance_term, cross
+from nsa.control.nsa import (
+    MAX_SWITCH_ANGLE,
+    avoidance_term,
+    cross,
+    range_projector,
+    skew_direction,
+    skew_input_form,
+)
 from nsa.kinematic import converged, simulate
 from nsa.spec import default_benchmark
 from nsa.systems import Unicycle, get_system
@@ -27,13 +34,25 @@ def converged_from(command, x0, horizon=30.0):
     return converged(UNICYCLE, TARGET, simulate(UNICYCLE, command, x0, TARGET, horizon), TOL).mean()
 
 
-@pytest.fixture(params=[3, 7], ids=["3-D", "7-D"])
+CASES = [(3, "cross"), (7, "cross"), (3, "skew"), (4, "skew"), (5, "skew"), (7, "skew")]
+
+
+@pytest.fixture(params=CASES, ids=[f"{n}-D-{form}" for n, form in CASES])
 def random_case(request):
-    """Random J (B, n, n - 1) and errors, for both dimensions with a cross product."""
-    n = request.param
+    """Random J (B, n, n - 1) and errors: the cross product where it exists, the
+    skew-symmetric form in every dimension (odd m = n - 1 too: n = 4)."""
+    n, form = request.param
     J = RNG.normal(size=(B, n, n - 1))
     e = RNG.normal(size=(B, n)) * RNG.uniform(0.01, 3.0, size=(B, 1))
-    return J, e, NSA(K=tuple(RNG.uniform(0.5, 2.0, size=n)), kK=0.7, kN=3.0)
+    return J, e, NSA(K=tuple(RNG.uniform(0.5, 2.0, size=n)), kK=0.7, kN=3.0, form=form)
+
+
+def term_of(nsa, lam, J, t=None):
+    """NSA's avoidance term for lambda and J, in nsa's own form."""
+    J_pinv = left_pinv(J)
+    t = null_direction(J, J_pinv) if t is None else t
+    omega = nsa.skew_form(*J.shape[-2:])
+    return avoidance_term(lam, t, J, J_pinv, nsa.orient_band, nsa.switch_angle, 1.0, omega)
 
 
 def test_null_direction_is_last_left_singular_vector(random_case):
@@ -52,9 +71,7 @@ def test_left_pinv_is_a_left_inverse(random_case):
 def test_nsa_term_in_range_of_J_and_orthogonal_to_lambda(random_case):
     J, e, nsa = random_case
     lam, J_pinv = nsa.lam(e), left_pinv(J)
-    term = avoidance_term(
-        lam, null_direction(J, J_pinv), J, J_pinv, nsa.orient_band, nsa.switch_angle
-    )
+    term = term_of(nsa, lam, J)
     assert np.abs(term).max() > 0.1  # the property below is not met by a zero term
     np.testing.assert_allclose(bmv(J @ J_pinv, term), term, atol=1e-9)  # J J+ w = w
     np.testing.assert_allclose(np.einsum("bi,bi->b", lam, term), 0.0, atol=1e-9)
@@ -82,11 +99,11 @@ def test_drift_in_range_is_cancelled(random_case):
 
 def test_sign_of_t_does_not_change_the_command(random_case):
     J, e, nsa = random_case
-    lam, J_pinv = nsa.lam(e), left_pinv(J)
-    t = null_direction(J, J_pinv)
+    lam = nsa.lam(e)
+    t = null_direction(J, left_pinv(J))
     flip = RNG.choice([-1.0, 1.0], size=(B, 1))
-    a = avoidance_term(lam, t, J, J_pinv, nsa.orient_band, nsa.switch_angle)
-    b = avoidance_term(lam, flip * t, J, J_pinv, nsa.orient_band, nsa.switch_angle)
+    a, b = term_of(nsa, lam, J, t), term_of(nsa, lam, J, flip * t)
+    assert np.abs(a).max() > 0.1
     np.testing.assert_array_equal(flip.min(), -1.0)
     np.testing.assert_allclose(a, b, atol=1e-12)
 
@@ -252,3 +269,114 @@ def test_no_cross_product_in_other_dimensions():
 def test_nsa_needs_a_one_dimensional_null_space():
     with pytest.raises(ValueError, match="one-dimensional"):
         NSA(K=(1, 1, 1, 1)).command(np.ones((1, 4)), RNG.normal(size=(1, 4, 2)), np.zeros((1, 4)))
+
+
+# ---- the skew-symmetric form (docs/method.md, "NSA beyond 3-D") ---------------------------
+@pytest.mark.parametrize("n", [3, 4, 5])
+def test_skew_matrix_identities(n):
+    """S = J Omega J^T is skew, J J+ S = S, S t = 0, lambda^T S lambda = 0 (eqs 3-9)."""
+    J = RNG.normal(size=(B, n, n - 1))
+    J_pinv = left_pinv(J)
+    t = null_direction(J, J_pinv)
+    omega = NSA(K=(1.0,) * n, form="skew").skew_form(n, n - 1)
+    S = J @ omega @ np.swapaxes(J, 1, 2)
+    lam = RNG.normal(size=(B, n))
+    assert np.abs(S).max() > 0.1
+    np.testing.assert_allclose(S, -np.swapaxes(S, 1, 2), atol=1e-12)
+    np.testing.assert_allclose(J @ J_pinv @ S, S, atol=1e-9)
+    np.testing.assert_allclose(bmv(S, t), 0.0, atol=1e-9)
+    np.testing.assert_allclose(bdot(lam, bmv(S, lam)), 0.0, atol=1e-9)
+    d, _ = skew_direction(lam, t, J, omega)
+    np.testing.assert_allclose(np.abs(d), np.abs(bmv(S, lam)), atol=1e-12)
+
+
+def test_skew_form_is_the_cross_product_in_3d():
+    """s S lambda / |S lambda| = (lambda x t) / |lambda x t| exactly, and so the terms."""
+    J = RNG.normal(size=(B, 3, 2))
+    J_pinv = left_pinv(J)
+    t = null_direction(J, J_pinv) * RNG.choice([-1.0, 1.0], size=(B, 1))
+    lam = RNG.normal(size=(B, 3)) * RNG.uniform(0.01, 3.0, size=(B, 1))
+    d, _ = skew_direction(lam, t, J, skew_input_form(((0, 1),), 2))
+    lxt = np.cross(lam, t)
+    np.testing.assert_allclose(
+        d / np.linalg.norm(d, axis=1, keepdims=True),
+        lxt / np.linalg.norm(lxt, axis=1, keepdims=True),
+        atol=1e-9,
+    )
+    e = RNG.normal(size=(B, 3))
+    args = dict(K=(1.0, 2.0, 0.5), kK=0.7, kN=3.0)
+    np.testing.assert_allclose(
+        NSA(**args, form="skew").command(e, J, 0 * e),
+        NSA(**args, form="cross").command(e, J, 0 * e),
+        atol=1e-9,
+    )
+
+
+@pytest.mark.parametrize("n", [3, 5])
+def test_skew_direction_nonzero_off_the_trap_for_even_m(n):
+    """For even m Omega is invertible: S lambda = 0 only where P lambda = 0."""
+    J = RNG.normal(size=(B, n, n - 1))
+    t = null_direction(J, left_pinv(J))
+    lam = RNG.normal(size=(B, n))
+    lam_range = lam - bdot(lam, t)[:, None] * t
+    d, _ = skew_direction(lam, t, J, NSA(K=(1.0,) * n, form="skew").skew_form(n, n - 1))
+    ratio = np.linalg.norm(d, axis=1) / np.linalg.norm(lam_range, axis=1)
+    # |S lambda| >= sigma_min(J)^2 |P lambda| for an orthogonal Omega
+    sigma = np.linalg.svd(J, compute_uv=False)[:, -1]
+    assert (ratio >= sigma**2 * (1 - 1e-9)).all()
+
+
+def test_skew_term_zero_where_j_lambda_in_ker_omega():
+    """Odd m: where J^T lambda lies in ker Omega (only the unpaired input sees lambda),
+    S lambda = 0 away from the trap: the term is zero and IKC's part makes strict
+    progress, Vdot = -kK |P lambda|^2 < 0."""
+    n = 4
+    J = RNG.normal(size=(B, n, 3))
+    J_pinv = left_pinv(J)
+    t = null_direction(J, J_pinv)
+    nsa = NSA(K=(1.0,) * n, kK=0.7, kN=3.0, form="skew", skew_pairs=[[0, 2]])
+    # J^T lambda = c e_1 (input 1, the unpaired one): lambda = a t + J (J^T J)^-1 c e_1
+    c = RNG.uniform(0.5, 2.0, size=(B, 1)) * np.eye(3)[1]
+    lam = RNG.normal(size=(B, 1)) * t + bmv(np.swapaxes(J_pinv, 1, 2), c)
+    np.testing.assert_allclose(term_of(nsa, lam, J), 0.0, atol=1e-12)
+    vdot = -bdot(lam, bmv(J, nsa.command(lam, J, np.zeros_like(lam))))
+    expected = -nsa.kK * np.linalg.norm(bmv(J @ J_pinv, lam), axis=1) ** 2
+    np.testing.assert_allclose(vdot, expected, atol=1e-9)
+    assert (vdot < 0).all()
+
+
+@pytest.mark.parametrize("n", [4, 5])
+def test_skew_escape_acts_through_the_paired_inputs(n):
+    """At lambda || t the escape direction lies in range(S) (the paired inputs' columns),
+    in range(J), orthogonal to lambda: the skew term can act once lambda has left."""
+    J = RNG.normal(size=(50, n, n - 1))
+    J_pinv = left_pinv(J)
+    t = null_direction(J, J_pinv)
+    nsa = NSA(K=(1.0,) * n, form="skew", skew_pairs=[[0, 2]])
+    omega = nsa.skew_form(n, n - 1)
+    lam = t * RNG.uniform(0.5, 2.0, size=(50, 1))
+    term = term_of(nsa, lam, J)
+    np.testing.assert_allclose(np.linalg.norm(term, axis=1), np.linalg.norm(lam, axis=1))
+    np.testing.assert_allclose(bmv(range_projector(J, omega), term), term, atol=1e-9)
+    np.testing.assert_allclose(bdot(lam, term), 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kwargs, n, match",
+    [
+        (dict(form="wedge"), 4, "form must be one of"),
+        (dict(form="cross"), 4, "3-D and 7-D"),
+        (dict(form="cross", skew_pairs=[[0, 1]]), 3, "not cross"),
+        (dict(skew_pairs=[[0, 1]]), 3, "cross product here"),
+        (dict(skew_pairs=[[0, 1], [1, 2]]), 4, "disjoint"),
+        (dict(skew_pairs=[[0, 0]]), 4, "disjoint"),
+        (dict(skew_pairs=[[0, 3]]), 4, "inputs 0..2"),
+        (dict(skew_pairs=[]), 4, "disjoint"),
+        (dict(skew_pairs=[[0, True]]), 4, "disjoint"),
+        (dict(skew_pairs=[[0, 1.0]]), 4, "disjoint"),
+        (dict(skew_pairs="02"), 4, "disjoint"),
+    ],
+)
+def test_bad_skew_options_rejected(kwargs, n, match):
+    with pytest.raises(ValueError, match=match):
+        NSA(K=(1.0,) * n, **kwargs).check_dimensions(n, n - 1)

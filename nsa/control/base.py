@@ -29,6 +29,24 @@ class InputLimits(NamedTuple):
     hi: np.ndarray
 
 
+def index_pairs(who: str, what: str, value) -> tuple[tuple[int, int], ...]:
+    """`value` as a tuple of disjoint pairs of distinct non-negative integers (hashable, as
+    a frozen controller's fields are), or ValueError in one line."""
+    ok = isinstance(value, (list, tuple)) and all(
+        isinstance(p, (list, tuple))
+        and len(p) == 2
+        and all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in p)
+        for p in value
+    )
+    flat = [i for p in value for i in p] if ok else []
+    if not (ok and value and len(set(flat)) == len(flat)):
+        raise ValueError(
+            f"{who}: {what} must be disjoint pairs of distinct input indices, e.g. "
+            f"[[0, 2]], got {value!r}"
+        )
+    return tuple((int(i), int(j)) for i, j in value)
+
+
 @dataclass(frozen=True)
 class BaseController:
     """What every controller is: a frozen dataclass of gains with a batched `command`.
@@ -55,6 +73,10 @@ class BaseController:
             if f.type in ("str", str):
                 if not isinstance(value, str):
                     raise ValueError(f"{self.name}: {f.name} must be a string, got {value!r}")
+                continue
+            if f.metadata.get("check") == "index_pairs":  # optional list of [i, j] pairs
+                if value is not None:
+                    object.__setattr__(self, f.name, index_pairs(self.name, f.name, value))
                 continue
             values = value if f.name == "K" else [value]
             if f.name == "K" and not isinstance(value, (list, tuple)):

@@ -14,11 +14,18 @@ sat(.) orients t towards lambda (flipping t flips both it and w, so the command 
 depend on the sign the SVD gives t) and fades the term out, continuously, where lambda has
 no null component and IKC alone makes progress. docs/method.md derives these choices; the
 tests check them.
+
+Beyond 3-D and 7-D, where no cross product exists, w = s S lambda / |S lambda| with the
+skew S = J Omega J^T, Omega a fixed skew matrix on the input space built from pairs of
+inputs and s = sign det[J | t]: S lambda lies in range(J) and is orthogonal to lambda, so
+Vdot is again IKC's, and in 3-D it is the cross product's direction exactly
+(docs/method.md, "NSA beyond 3-D").
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -69,16 +76,75 @@ def avoidance_direction(lam: np.ndarray, t: np.ndarray) -> np.ndarray:
     return cross(lam, t)
 
 
-def escape_direction(P: np.ndarray, lam_range: np.ndarray) -> np.ndarray:
+FORMS = ("auto", "cross", "skew")
+
+
+def resolve_form(form: str, n: int) -> str:
+    """ "cross" or "skew" for an n-state system: "auto" takes the cross product where one
+    exists (n = 3, 7) and the skew-symmetric form everywhere else."""
+    if form == "auto":
+        return "cross" if n in (3, 7) else "skew"
+    if form == "cross" and n not in (3, 7):
+        raise ValueError(f"a cross product exists in 3-D and 7-D only; this state is {n}-D")
+    return form
+
+
+def default_pairs(m: int) -> tuple[tuple[int, int], ...]:
+    """Consecutive input pairs (0, 1), (2, 3), ...: for even m every input is paired and
+    Omega is invertible; for odd m the last input is left out (it spans ker Omega)."""
+    return tuple((i, i + 1) for i in range(0, m - 1, 2))
+
+
+def check_pairs(pairs, m: int) -> None:
+    """ValueError unless `pairs` are disjoint pairs of distinct inputs among m."""
+    flat = [i for p in pairs for i in p]
+    if not pairs or len(set(flat)) != len(flat) or not all(0 <= i < m for i in flat):
+        raise ValueError(
+            f"skew_pairs must be disjoint pairs of distinct inputs 0..{m - 1}, got "
+            f"{[list(p) for p in pairs]}"
+        )
+
+
+def skew_input_form(pairs, m: int) -> np.ndarray:
+    """Omega (m, m), skew: Omega[i, j] = 1, Omega[j, i] = -1 for each pair (i, j)."""
+    omega = np.zeros((m, m))
+    for i, j in pairs:
+        omega[i, j], omega[j, i] = 1.0, -1.0
+    return omega
+
+
+def skew_direction(lam, t, J, omega) -> tuple[np.ndarray, np.ndarray]:
+    """s S lambda (B, n) with S = J Omega J^T, s = sign det[J | t], and the input-space
+    vector J^T lambda it came from.
+
+    S is skew, so lambda^T S lambda = 0, and its range lies in range(J), so J J+ S = S: the
+    term does no work on V in any dimension. For n = 3 and Omega = [[0, 1], [-1, 0]],
+    S lambda = lambda x (g1 x g2) = det[J | t] lambda x t: normalised and times s it is
+    (lambda x t) / |lambda x t| exactly. s makes the direction flip with t as lambda x t
+    does, so that the orientation factor keeps the command independent of t's sign.
+    """
+    v = np.einsum("bji,bj->bi", J, lam)  # J^T lambda
+    s = np.sign(np.linalg.det(np.concatenate([J, t[:, :, None]], axis=2)))
+    return bmv(J, v @ omega.T) * s[:, None], v
+
+
+def escape_direction(P: np.ndarray, lam_range: np.ndarray, Q: np.ndarray | None = None):
     """A unit vector (B, n) in range(J) and orthogonal to P lambda, for the escape switch.
 
     It is the largest column of the projector onto range(J) minus the line of P lambda, so
     `lambda^T P w = (P lambda)^T w = 0` holds exactly, inside the whole escape cone and not
     only at lambda || t. It comes from projectors alone, so no SVD sign enters it.
+
+    Given Q, the projector onto range(S) (the skew form's paired inputs, inside range(J)),
+    the same is done within range(Q): Q minus the line of q = Q P lambda, a projector whose
+    columns are orthogonal to P lambda too (p^T w = (Q p)^T w), so that the escape moves
+    lambda where S acts. For Q = P it is the first.
     """
+    if Q is not None:
+        lam_range = np.einsum("bij,bj->bi", Q, lam_range)
     norm = np.linalg.norm(lam_range, axis=-1, keepdims=True)
     p = np.divide(lam_range, norm, out=np.zeros_like(lam_range), where=norm > 0)
-    return largest_column(P - p[:, :, None] * p[:, None, :])
+    return largest_column((P if Q is None else Q) - p[:, :, None] * p[:, None, :])
 
 
 # The orientation of t: towards lambda (t^T lambda >= 0, the unicycle's) or away from it.
@@ -87,16 +153,32 @@ def escape_direction(P: np.ndarray, lam_range: np.ndarray) -> np.ndarray:
 ORIENTATIONS = {"towards": 1.0, "away": -1.0}
 
 
+# Below this fraction of |J|^2 |lambda|, S lambda is taken as zero: J^T lambda lies in
+# ker(Omega) up to rounding, and its direction would be noise.
+SKEW_FLAT = 1e-12
+
+
 def avoidance_term(
-    lam, t, J, J_pinv, orient_band: float, switch_angle: float, orientation: float = 1.0
+    lam,
+    t,
+    J,
+    J_pinv,
+    orient_band: float,
+    switch_angle: float,
+    orientation: float = 1.0,
+    omega: np.ndarray | None = None,
 ) -> np.ndarray:
     """gamma w (B, n), the NSA term before J+, for lambda (B, n) and unit null directions t,
-    t oriented towards lambda (orientation = 1) or away from it (-1).
+    t oriented towards lambda (orientation = 1) or away from it (-1). w is (lambda x t)
+    normalised, or, given Omega (m, m), the skew form s S lambda normalised
+    (`skew_direction`; the same in 3-D).
 
     Where lambda is within `switch_angle` of the null line, |P lambda| <= sin(a) |lambda|
     (so lambda x t, of norm |P lambda|, nearly vanishes and w is ill-defined), w switches
     to `escape_direction`. The test is written through P lambda, which exists in every
-    dimension; |lambda x t| = |P lambda| in 3-D.
+    dimension; |lambda x t| = |P lambda| in 3-D. Where S lambda vanishes away from the trap
+    (J^T lambda in ker Omega, possible for odd m only) the term is zero: there IKC's part
+    alone gives Vdot = -kK |P lambda|^2 < 0.
     """
     along = bdot(t, lam)
     lam_range = lam - along[:, None] * t  # P lambda, since I - P = t t^T
@@ -105,11 +187,37 @@ def avoidance_term(
     trapped = range_norm <= np.sin(switch_angle) * lam_norm
     safe_norm = np.where(trapped, 1.0, lam_norm)
     orient = orientation * np.clip(along / (orient_band * safe_norm), -1.0, 1.0)
-    w = avoidance_direction(lam, t) * (orient / np.where(trapped, 1.0, range_norm))[:, None]
+    if omega is None:
+        d, d_norm, flat = avoidance_direction(lam, t), range_norm, trapped
+    else:
+        d, _ = skew_direction(lam, t, J, omega)
+        d_norm = np.linalg.norm(d, axis=-1)
+        scale = np.einsum("bij,bij->b", J, J) * lam_norm
+        flat = trapped | (d_norm <= SKEW_FLAT * scale)
+        orient = np.where(flat, 0.0, orient)  # S lambda = 0: no term (trapped: set below)
+    w = d * (orient / np.where(flat, 1.0, d_norm))[:, None]
     if trapped.any():
-        w[trapped] = escape_direction((J @ J_pinv)[trapped], lam_range[trapped])
+        P = (J @ J_pinv)[trapped]
+        Q = None if omega is None else range_projector(J[trapped], omega)
+        w[trapped] = escape_direction(P, lam_range[trapped], Q)
         w[lam_norm == 0] = 0.0  # at the goal: no term
     return lam_norm[:, None] * w
+
+
+def range_projector(J: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """The projector (B, n, n) onto range(S) = J range(Omega), the span of J's columns
+    for the paired inputs."""
+    Jp = J[:, :, np.flatnonzero(np.abs(omega).sum(axis=0))]
+    return Jp @ left_pinv(Jp)
+
+
+@functools.lru_cache(maxsize=64)
+def _omega(pairs: tuple[tuple[int, int], ...] | None, m: int) -> np.ndarray:
+    pairs = default_pairs(m) if pairs is None else pairs
+    check_pairs(pairs, m)
+    omega = skew_input_form(pairs, m)
+    omega.setflags(write=False)
+    return omega
 
 
 @dataclass(frozen=True)
@@ -117,12 +225,18 @@ class NSA(Controller):
     """`kN` scales the avoidance term; `orient_band` is delta, the width (relative to
     |lambda|) of null component over which the term fades in; `switch_angle` (rad, at most
     MAX_SWITCH_ANGLE) is how close to lambda || t the escape switch takes over;
-    `orientation`, "towards" or "away", orients t relative to lambda."""
+    `orientation`, "towards" or "away", orients t relative to lambda. `form` picks w:
+    "cross" (lambda x t, n = 3 or 7), "skew" (S lambda, S = J Omega J^T, any n) or "auto"
+    (cross where it exists); `skew_pairs`, pairs of input indices, build Omega (default:
+    consecutive pairs; an input left out spans ker Omega, so leave out one decoupled from
+    the null direction)."""
 
     kN: float = 3.0
     orient_band: float = 0.1
     switch_angle: float = 1e-9
     orientation: str = "towards"
+    form: str = "auto"
+    skew_pairs: tuple | None = field(default=None, metadata={"check": "index_pairs"})
 
     name = "nsa"
 
@@ -142,6 +256,27 @@ class NSA(Controller):
                 f"{self.name}: orientation must be one of "
                 f"{', '.join(ORIENTATIONS)}, got {self.orientation!r}"
             )
+        if self.form not in FORMS:
+            raise ValueError(
+                f"{self.name}: form must be one of {', '.join(FORMS)}, got {self.form!r}"
+            )
+        if self.form == "cross" and self.skew_pairs is not None:
+            raise ValueError(f"{self.name}: skew_pairs apply to form skew or auto, not cross")
+
+    def check_dimensions(self, n: int, m: int) -> None:
+        super().check_dimensions(n, m)
+        self.skew_form(n, m)
+
+    def skew_form(self, n: int, m: int) -> np.ndarray | None:
+        """Omega (m, m) for the skew form, None for the cross product; ValueError where the
+        form or the pairs do not fit n states and m inputs."""
+        if resolve_form(self.form, n) == "cross":
+            if self.skew_pairs is not None:
+                raise ValueError(
+                    f"skew_pairs set, but form {self.form!r} is the cross product here"
+                )
+            return None
+        return _omega(self.skew_pairs, m)
 
     def target_rate(self, e, J, f):
         """lambda, J+ and r = kK lambda + kN gamma w - f, the state rate NSA asks J u to
@@ -156,6 +291,7 @@ class NSA(Controller):
             self.orient_band,
             self.switch_angle,
             ORIENTATIONS[self.orientation],
+            self.skew_form(*J.shape[-2:]),
         )
         return lam, J_pinv, self.kK * lam + self.kN * term - f
 
