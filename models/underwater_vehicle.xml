@@ -22,21 +22,13 @@
      differ, so they must act along the hull's axes: the system turns the slide axes to the
      heading before every step (nsa/systems/underwater_vehicle.py), a change of coordinates
      that leaves the position and velocity as they are. tests/test_underwater_vehicle.py
-     checks these numbers against the compiled model's. -->
+     checks these numbers against the compiled model's.
+
+     The water, the thruster class, the hull and its thrusters are shared with
+     underwater_heave.xml: models/common/underwater_{medium,hull,thrusters}.xml. -->
 <mujoco model="underwater_vehicle">
-  <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.01" integrator="implicitfast" density="1000" viscosity="1e-3"/>
-
   <include file="common/visual.xml"/>
-
-  <default>
-    <!-- Thruster: a force along the hull's x axis at its site, in N. The range is the
-         thrust limit, asymmetric: a propeller pushes harder forwards (130 N) than in
-         reverse (65 N). Two at full forward thrust hold about 2 m/s through the water. -->
-    <default class="thruster">
-      <motor ctrlrange="-65 130" gear="1 0 0 0 0 0"/>
-    </default>
-  </default>
+  <include file="common/underwater_medium.xml"/>
 
   <worldbody>
     <light pos="0 0 6" dir="0 0 -1" directional="true"/>
@@ -44,19 +36,11 @@
       <joint name="surge" type="slide" axis="1 0 0" armature="0.818"/>
       <joint name="sway" type="slide" axis="0 1 0" armature="28.69"/>
       <joint name="yaw" type="hinge" axis="0 0 1" armature="3.339"/>
-      <geom name="hull" type="ellipsoid" size=".8 .095 .095" density="1000"
-            fluidshape="ellipsoid" contype="0" conaffinity="0" rgba=".95 .75 .15 1"/>
-      <geom name="nose" type="sphere" size=".03" pos=".78 0 .05" mass="0" contype="0"
-            conaffinity="0" rgba=".2 .2 .2 1"/>
-      <!-- Two stern thrusters 0.1 m to either side of the axis: together surge force,
-           in opposition yaw moment; nothing pushes sideways. -->
-      <site name="thruster_left" pos="-.75 .1 0" size=".02" rgba=".2 .2 .8 1"/>
-      <site name="thruster_right" pos="-.75 -.1 0" size=".02" rgba=".2 .2 .8 1"/>
+      <include file="common/underwater_hull.xml"/>
     </body>
   </worldbody>
 
   <actuator>
-    <motor name="thruster_left" class="thruster" site="thruster_left"/>
-    <motor name="thruster_right" class="thruster" site="thruster_right"/>
+    <include file="common/underwater_thrusters.xml"/>
   </actuator>
 </mujoco>

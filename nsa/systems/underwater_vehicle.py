@@ -32,6 +32,7 @@ from nsa.systems.planar import PlanarPose
 KINDS = ("uniform", "shear", "vortex")
 DRIFT_MODES = ("known", "estimated")
 ARROW_GRID = 9  # current arrows across the longer side of a video's framed region
+LOOP_WRENCH = {"surge": "surge force", "heave": "heave force", "yaw": "yaw moment"}
 
 
 def current_field(
@@ -79,6 +80,9 @@ class UnderwaterVehicle(PlanarPose):
     # step computed it (one step late): no stage after the step, whose forward pass up to
     # the velocity stage cost as much again as the physics itself.
     observe_stage = int(mujoco.mjtStage.mjSTAGE_NONE)
+    # The inner loops, in the order of the inputs: each holds the rate of the joint of its
+    # name, through its row of the thrust allocation (_allocation).
+    loops: tuple[str, ...] = ("surge", "yaw")
     parameters = {
         "current": "uniform",  # KINDS
         "current_width": 2.0,  # m: shear width, vortex core radius
@@ -122,29 +126,28 @@ class UnderwaterVehicle(PlanarPose):
     def __init__(self, model=None, params=None):
         super().__init__(model, params)
         m = self.model
-        self._q = {j: int(m.joint(j).qposadr[0]) for j in ("surge", "sway", "yaw")}
-        self._v = {j: int(m.joint(j).dofadr[0]) for j in ("surge", "sway", "yaw")}
+        joints = ("surge", "sway", *(k for k in self.loops if k == "heave"), "yaw")
+        self._q = {j: int(m.joint(j).qposadr[0]) for j in joints}
+        self._v = {j: int(m.joint(j).dofadr[0]) for j in joints}
         self._jnt = [m.joint("surge").id, m.joint("sway").id]
         self._hull = m.body("hull").id
-        # Inertia of the two loops: rigid body plus the added mass in the armatures.
-        self.surge_mass = float(m.body_mass[self._hull] + m.dof_armature[self._v["surge"]])
-        self.yaw_inertia = float(m.body_inertia[self._hull, 2] + m.dof_armature[self._v["yaw"]])
-        # Thrust T_i (gear direction g in the hull frame, at site (x, y)) gives surge force
-        # g_x T and yaw moment (x g_y - y g_x) T: A (2, nu) maps thrusts to (X, N).
-        A = np.zeros((2, m.nu))
-        for i in range(m.nu):
-            if m.actuator_trntype[i] != mujoco.mjtTrn.mjTRN_SITE:
-                raise SpecError(
-                    f"{self.name}: actuator {m.actuator(i).name} must act at a site (a thruster)"
-                )
-            x, y = m.site_pos[m.actuator_trnid[i, 0], :2]
-            g = m.actuator_gear[i, :3]
-            A[:, i] = g[0], x * g[1] - y * g[0]
-        if m.nu != 2 or abs(np.linalg.det(A)) < 1e-9:
-            raise SpecError(f"{self.name}: need two thrusters that give surge force and yaw moment")
+        self._heading = self.state_names.index("heading")
+        # Inertia of each loop: rigid body plus the added mass in the armatures.
+        mass, inertia = float(m.body_mass[self._hull]), float(m.body_inertia[self._hull, 2])
+        self.inertias = {
+            k: (inertia if k == "yaw" else mass) + float(m.dof_armature[self._v[k]])
+            for k in self.loops
+        }
+        self.surge_mass, self.yaw_inertia = self.inertias["surge"], self.inertias["yaw"]
+        A = self._allocation()
+        if m.nu != len(self.loops) or abs(np.linalg.det(A)) < 1e-9:
+            raise SpecError(
+                f"{self.name}: need {len(self.loops)} thrusters that give "
+                f"{', '.join(LOOP_WRENCH[k] for k in self.loops)}"
+            )
         tau = float(self.params["inner_time_constant"])
-        self._gain = np.array([self.surge_mass, self.yaw_inertia]) / tau
-        self._thrusts = np.linalg.inv(A)  # (nu, 2): (X, N) -> thrusts
+        self._gain = np.array([self.inertias[k] for k in self.loops]) / tau
+        self._thrusts = np.linalg.inv(A)  # (nu, k): (X, [Z,] N) -> thrusts
         self._G = self._thrusts * self._gain  # (nu, 2), constant
         self.max_thrust = float(A[0] @ m.actuator_ctrlrange[:, 1])  # all forward, N
         self.top_speed = self._top_speed()
@@ -154,6 +157,23 @@ class UnderwaterVehicle(PlanarPose):
         self._speed = self._direction = None  # per simulation, from set_state
         self._uniform = None
         self._batch = None  # the Batch whose wind and joint axes this system drives
+
+    def _allocation(self) -> np.ndarray:
+        """A (k, nu): thrusts to the loops' forces and moments. Thrust T_i (gear direction
+        g in the hull frame, at site (x, y)) gives surge force g_x T, heave force g_z T and
+        yaw moment (x g_y - y g_x) T."""
+        m = self.model
+        A = np.zeros((len(self.loops), m.nu))
+        for i in range(m.nu):
+            if m.actuator_trntype[i] != mujoco.mjtTrn.mjTRN_SITE:
+                raise SpecError(
+                    f"{self.name}: actuator {m.actuator(i).name} must act at a site (a thruster)"
+                )
+            x, y = m.site_pos[m.actuator_trnid[i, 0], :2]
+            g = m.actuator_gear[i, :3]
+            row = {"surge": g[0], "heave": g[2], "yaw": x * g[1] - y * g[0]}
+            A[:, i] = [row[k] for k in self.loops]
+        return A
 
     def _top_speed(self) -> float:
         """Speed through still water at which the fluid's surge drag equals the largest
@@ -192,8 +212,8 @@ class UnderwaterVehicle(PlanarPose):
         at_target = current_field(
             self._kind,
             np.broadcast_to(target[:2], (len(x0), 2)),
-            x0[:, 3],
-            x0[:, 4],
+            x0[:, self.n],
+            x0[:, self.n + 1],
             self._width,
             self._center,
         )
@@ -225,7 +245,7 @@ class UnderwaterVehicle(PlanarPose):
 
     def observe(self, sim) -> Observation:
         p = self._position(sim)
-        x = np.concatenate([p, sim.qpos[:, self._q["yaw"], None]], axis=1)
+        x = self._pose(sim, p)
         f = np.zeros_like(x)
         if self.params["drift"] == "estimated" and self._batch is sim:
             f[:, :2] = self._estimate
@@ -233,12 +253,20 @@ class UnderwaterVehicle(PlanarPose):
             f[:, :2] = self.current_at(p)
         return Observation(x, self.jacobian(x), f)
 
-    def _water_speeds(self, sim) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Surge speed through the water and yaw rate (B,), and the heading's unit vector."""
+    def _pose(self, sim, p: np.ndarray) -> np.ndarray:
+        """x (B, n) from the position p (B, 2) and the other joints: (x, y, heading)."""
+        return np.concatenate([p, sim.qpos[:, self._q["yaw"], None]], axis=1)
+
+    def _water_speeds(self, sim) -> tuple[np.ndarray, np.ndarray]:
+        """The loops' measured rates (B, k), surge speed through the water first (the
+        current is horizontal: heave and yaw rate are the joints' own), and the heading's
+        unit vector (B, 2)."""
         psi = sim.qpos[:, self._q["yaw"]]
         h = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
         rel = self._ground_velocity(sim) - self.current_at(self._position(sim))
-        return np.einsum("bk,bk->b", rel, h), sim.qvel[:, self._v["yaw"]], h
+        rates = [np.einsum("bk,bk->b", rel, h)]
+        rates += [sim.qvel[:, self._v[k]] for k in self.loops[1:]]
+        return np.stack(rates, axis=-1), h
 
     def actuator_map(self, sim):
         """Speed and yaw-rate loops: (X, N) = K (u - measured) - (fluid force and moment),
@@ -247,21 +275,21 @@ class UnderwaterVehicle(PlanarPose):
         last step computed it, at the state before that step (10 ms old): a measurement
         one physics step late, in the slide axes of that step, which are the axes now
         (they turn only in before_step, after this)."""
-        u_w, r, h = self._water_speeds(sim)
+        rates, h = self._water_speeds(sim)
         fluid = sim.qfrc_fluid
         f_world = self._to_world(sim, fluid[:, self._v["surge"]], fluid[:, self._v["sway"]])
-        X = -self._gain[0] * u_w - np.einsum("bk,bk->b", f_world, h)
-        N = -self._gain[1] * r - fluid[:, self._v["yaw"]]
-        c = np.stack([X, N], axis=-1) @ self._thrusts.T
+        measured = [np.einsum("bk,bk->b", f_world, h)]
+        measured += [fluid[:, self._v[k]] for k in self.loops[1:]]
+        c = (-self._gain * rates - np.stack(measured, axis=-1)) @ self._thrusts.T
         return np.broadcast_to(self._G, (len(c), *self._G.shape)), c
 
     def set_state(self, sim, x0: np.ndarray) -> None:
         x0 = np.atleast_2d(x0)
         B = len(x0)
         q, v = sim.qpos, sim.qvel
-        psi = x0[:, 2]
+        psi = x0[:, self._heading]
         if x0.shape[1] == len(self.initial_names):
-            self._speed, self._direction = x0[:, 3].copy(), x0[:, 4].copy()
+            self._speed, self._direction = x0[:, self.n].copy(), x0[:, self.n + 1].copy()
         else:
             self._speed = self._direction = np.zeros(B)
         self._uniform = None  # the uniform current, computed once per set_state
@@ -279,7 +307,11 @@ class UnderwaterVehicle(PlanarPose):
         else:  # one MjData: the model's world-aligned axes
             q[:, self._q["surge"]], q[:, self._q["sway"]] = x0[:, 0], x0[:, 1]
         q[:, self._q["yaw"]] = psi
-        v[:, [self._v["surge"], self._v["sway"], self._v["yaw"]]] = 0.0
+        self._set_other(q, x0)
+        v[:, list(self._v.values())] = 0.0
+
+    def _set_other(self, q: np.ndarray, x0: np.ndarray) -> None:
+        """Set the joints of x0's components beyond (x, y, heading): none here."""
 
     def _align(self, psi: np.ndarray) -> None:
         """Turn the slides to the heading psi (B,): surge along it, sway across."""
@@ -296,10 +328,10 @@ class UnderwaterVehicle(PlanarPose):
             return
         q, v = self._qpos, self._qvel
         if self.params["drift"] == "estimated":
-            u_w, _, h = self._water_speeds(sim)
+            rates, h = self._water_speeds(sim)
             pdot = self._ground_velocity(sim)
             self._estimate += (self.dt * self.params["observer_rate"]) * (
-                pdot - u_w[:, None] * h - self._estimate
+                pdot - rates[:, :1] * h - self._estimate
             )
         ca, sa = self._ca, self._sa
         self._align(q[:, self._q["yaw"]])
@@ -327,7 +359,7 @@ class UnderwaterVehicle(PlanarPose):
         """The current on a grid over the framed region, at the hull's depth: each arrow
         scaled so that the fastest spans 0.8 of a grid cell. None in still water."""
         x0 = np.asarray(x0, dtype=float)
-        if x0.shape[-1] != len(self.initial_names) or x0[3] == 0:
+        if x0.shape[-1] != len(self.initial_names) or x0[self.n] == 0:
             return None
         span = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
         step = span / (ARROW_GRID - 1)
@@ -335,7 +367,12 @@ class UnderwaterVehicle(PlanarPose):
         gy = np.arange(lo[1] - step, hi[1] + 1.5 * step, step)
         p = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)
         w = current_field(
-            self._kind, p, np.full(len(p), x0[3]), np.full(len(p), x0[4]), self._width, self._center
+            self._kind,
+            p,
+            np.full(len(p), x0[self.n]),
+            np.full(len(p), x0[self.n + 1]),
+            self._width,
+            self._center,
         )
         # the longest arrow spans most of a grid cell, whatever the current's speed
         w = w * (0.8 * step / max(float(np.linalg.norm(w, axis=-1).max()), 1e-12))
@@ -346,5 +383,5 @@ class UnderwaterVehicle(PlanarPose):
 
     def check_state(self, x, what):
         super().check_state(x, what)
-        if x.shape[-1] == len(self.initial_names) and (x[..., 3] < 0).any():
+        if x.shape[-1] == len(self.initial_names) and (x[..., self.n] < 0).any():
             raise SpecError(f"{self.name}: current_speed must be >= 0 in every {what}")
