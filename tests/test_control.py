@@ -326,23 +326,34 @@ def test_skew_direction_nonzero_off_the_trap_for_even_m(n):
     assert (ratio >= sigma**2 * (1 - 1e-9)).all()
 
 
-def test_skew_term_zero_where_j_lambda_in_ker_omega():
+def test_skew_where_j_lambda_in_ker_omega():
     """Odd m: where J^T lambda lies in ker Omega (only the unpaired input sees lambda),
-    S lambda = 0 away from the trap: the term is zero and IKC's part makes strict
-    progress, Vdot = -kK |P lambda|^2 < 0."""
+    S lambda = 0 away from P lambda = 0. With a null part, that set is the paired inputs'
+    trap, and the escape acts: of the null part's size, in range(S), orthogonal to lambda.
+    Without one, the term is zero. Either way Vdot = -kK |P lambda|^2 < 0, IKC's."""
     n = 4
     J = RNG.normal(size=(B, n, 3))
     J_pinv = left_pinv(J)
     t = null_direction(J, J_pinv)
     nsa = NSA(K=(1.0,) * n, kK=0.7, kN=3.0, form="skew", skew_pairs=[[0, 2]])
+    omega = nsa.skew_form(n, 3)
     # J^T lambda = c e_1 (input 1, the unpaired one): lambda = a t + J (J^T J)^-1 c e_1
     c = RNG.uniform(0.5, 2.0, size=(B, 1)) * np.eye(3)[1]
-    lam = RNG.normal(size=(B, 1)) * t + bmv(np.swapaxes(J_pinv, 1, 2), c)
-    np.testing.assert_allclose(term_of(nsa, lam, J), 0.0, atol=1e-12)
-    vdot = -bdot(lam, bmv(J, nsa.command(lam, J, np.zeros_like(lam))))
-    expected = -nsa.kK * np.linalg.norm(bmv(J @ J_pinv, lam), axis=1) ** 2
-    np.testing.assert_allclose(vdot, expected, atol=1e-9)
-    assert (vdot < 0).all()
+    a = RNG.uniform(0.5, 2.0, size=(B, 1)) * RNG.choice([-1.0, 1.0], size=(B, 1))
+    unpaired = bmv(np.swapaxes(J_pinv, 1, 2), c)
+    for lam, null in ((a * t + unpaired, True), (unpaired, False)):
+        np.testing.assert_allclose(skew_direction(lam, t, J, omega)[0], 0.0, atol=1e-9)
+        term = term_of(nsa, lam, J)
+        if null:
+            np.testing.assert_allclose(np.linalg.norm(term, axis=1), np.abs(a[:, 0]), rtol=1e-9)
+            np.testing.assert_allclose(bmv(range_projector(J, omega), term), term, atol=1e-9)
+            np.testing.assert_allclose(bdot(lam, term), 0.0, atol=1e-9)
+        else:
+            np.testing.assert_allclose(term, 0.0, atol=1e-12)
+        vdot = -bdot(lam, bmv(J, nsa.command(lam, J, np.zeros_like(lam))))
+        expected = -nsa.kK * np.linalg.norm(bmv(J @ J_pinv, lam), axis=1) ** 2
+        np.testing.assert_allclose(vdot, expected, atol=1e-9)
+        assert (vdot < 0).all()
 
 
 @pytest.mark.parametrize("n", [4, 5])
@@ -380,3 +391,38 @@ def test_skew_escape_acts_through_the_paired_inputs(n):
 def test_bad_skew_options_rejected(kwargs, n, match):
     with pytest.raises(ValueError, match=match):
         NSA(K=(1.0,) * n, **kwargs).check_dimensions(n, n - 1)
+
+
+def test_skew_term_does_not_depend_on_how_pairs_are_written():
+    """A single pair written (j, i), or pairs listed in another order, give the same term:
+    Omega carries the sign of the permutation that lists the paired inputs first. (Turning
+    one of several pairs round does change it: the pairs' relative senses are a choice.)"""
+    for n, forms in (
+        (4, [[[0, 2]], [[2, 0]]]),
+        (5, [[[1, 3]], [[3, 1]]]),
+        (5, [[[0, 2], [1, 3]], [[1, 3], [0, 2]]]),
+        (7, [[[0, 1], [2, 3], [4, 5]], [[4, 5], [0, 1], [2, 3]]]),
+    ):
+        J, lam = RNG.normal(size=(B, n, n - 1)), RNG.normal(size=(B, n))
+        a, b = (term_of(NSA(K=(1.0,) * n, form="skew", skew_pairs=p), lam, J) for p in forms)
+        assert np.abs(a).max() > 0.1
+        np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_skew_nsa_converges_on_the_heave_vehicles_kinematic_twin():
+    """Example 2 without the physics: the 4-state vehicle with heave from its default grid.
+    NSA's skew form pairing (surge, yaw) converges from nearly every start, IKC from few;
+    the other orientation (the term negated) does not converge."""
+    cls = get_system("underwater_heave")
+    system, bench = cls(), default_benchmark(cls)
+    x0 = bench.initial_states(system)[:, : system.n]
+    target, tol = bench.target_state(system), bench.tolerances(system)
+
+    def rate(controller):
+        x = simulate(system, controller.command, x0, target, bench.horizon, dt=0.02)
+        return converged(system, target, x, tol).mean()
+
+    gains = dict(K=(1.0,) * 4, kK=0.2)
+    assert rate(NSA(**gains, kN=1.2, skew_pairs=[[0, 2]])) >= 0.95
+    assert rate(NSA(**gains, kN=1.2, skew_pairs=[[0, 2]], orientation="away")) < 0.2
+    assert rate(IKC(**gains)) < 0.2

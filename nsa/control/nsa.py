@@ -106,10 +106,24 @@ def check_pairs(pairs, m: int) -> None:
 
 
 def skew_input_form(pairs, m: int) -> np.ndarray:
-    """Omega (m, m), skew: Omega[i, j] = 1, Omega[j, i] = -1 for each pair (i, j)."""
+    """Omega (m, m), skew: for each pair (i, j), Omega[i, j] = sigma, Omega[j, i] = -sigma,
+    sigma the sign of the permutation that lists the paired inputs first, pair by pair,
+    then the rest in order.
+
+    With sigma, s S lambda (s = sign det[J | t]) is the term read in the frame (g_i, g_j,
+    ..., t), as the 3-D cross product reads it in (g1, g2, t): a single pair written (j, i),
+    pairs listed in another order, or an unpaired input between the paired ones leave it
+    unchanged. Without sigma, the heave vehicle's pair (surge, yaw) around heave would
+    circle the other way round from the unicycle's, which does not converge (the
+    orientation study, docs/method.md). The senses of several pairs relative to each other
+    are the pairs' own (turning one round changes S).
+    """
+    order = [i for p in pairs for i in p]
+    order += [i for i in range(m) if i not in order]
+    sigma = float(np.linalg.det(np.eye(m)[order]))  # +-1: the permutation's sign
     omega = np.zeros((m, m))
     for i, j in pairs:
-        omega[i, j], omega[j, i] = 1.0, -1.0
+        omega[i, j], omega[j, i] = sigma, -sigma
     return omega
 
 
@@ -141,7 +155,11 @@ def escape_direction(P: np.ndarray, lam_range: np.ndarray, Q: np.ndarray | None 
     lambda where S acts. For Q = P it is the first.
     """
     if Q is not None:
-        lam_range = np.einsum("bij,bj->bi", Q, lam_range)
+        # q = Q P lambda; where it is rounding only (P lambda all along the unpaired
+        # inputs), its direction is noise, outside range(Q): none is removed there
+        q = np.einsum("bij,bj->bi", Q, lam_range)
+        keep = np.linalg.norm(q, axis=-1) > 1e-12 * np.linalg.norm(lam_range, axis=-1)
+        lam_range = np.where(keep[:, None], q, 0.0)
     norm = np.linalg.norm(lam_range, axis=-1, keepdims=True)
     p = np.divide(lam_range, norm, out=np.zeros_like(lam_range), where=norm > 0)
     return largest_column((P if Q is None else Q) - p[:, :, None] * p[:, None, :])
@@ -176,15 +194,29 @@ def avoidance_term(
     Where lambda is within `switch_angle` of the null line, |P lambda| <= sin(a) |lambda|
     (so lambda x t, of norm |P lambda|, nearly vanishes and w is ill-defined), w switches
     to `escape_direction`. The test is written through P lambda, which exists in every
-    dimension; |lambda x t| = |P lambda| in 3-D. Where S lambda vanishes away from the trap
-    (J^T lambda in ker Omega, possible for odd m only) the term is zero: there IKC's part
-    alone gives Vdot = -kK |P lambda|^2 < 0.
+    dimension; |lambda x t| = |P lambda| in 3-D.
+
+    Where Omega has a kernel (odd m), S lambda vanishes wherever only the unpaired inputs
+    see lambda: Q lambda = 0, Q the projector onto range(S). If lambda has a null part
+    there, this set is a trap of its own, invariant under IKC when the unpaired inputs are
+    decoupled (heave), and approached only asymptotically: the trap test is then written
+    through Q lambda, |Q lambda| <= sin(a) |(Q lambda, t^T lambda)|, the paired inputs'
+    own null line, and the escape (of that size) acts there. Where lambda has neither a
+    null part nor a paired one the term is zero: IKC gives Vdot = -kK |P lambda|^2 < 0.
+    For even m, Q = P and all this is the test above.
     """
     along = bdot(t, lam)
     lam_range = lam - along[:, None] * t  # P lambda, since I - P = t t^T
     range_norm = np.linalg.norm(lam_range, axis=-1)
     lam_norm = np.linalg.norm(lam, axis=-1)
-    trapped = range_norm <= np.sin(switch_angle) * lam_norm
+    paired = omega is not None and not np.abs(omega).sum(axis=0).all()  # ker Omega
+    if paired:  # the part of lambda in range(S), and with its null part
+        Q = range_projector(J, omega)
+        pair_norm = np.linalg.norm(bmv(Q, lam), axis=-1)
+        reach = np.hypot(pair_norm, along)
+    else:
+        Q, pair_norm, reach = None, range_norm, lam_norm
+    trapped = pair_norm <= np.sin(switch_angle) * reach
     safe_norm = np.where(trapped, 1.0, lam_norm)
     orient = orientation * np.clip(along / (orient_band * safe_norm), -1.0, 1.0)
     if omega is None:
@@ -193,15 +225,14 @@ def avoidance_term(
         d, _ = skew_direction(lam, t, J, omega)
         d_norm = np.linalg.norm(d, axis=-1)
         scale = np.einsum("bij,bij->b", J, J) * lam_norm
-        flat = trapped | (d_norm <= SKEW_FLAT * scale)
-        orient = np.where(flat, 0.0, orient)  # S lambda = 0: no term (trapped: set below)
-    w = d * (orient / np.where(flat, 1.0, d_norm))[:, None]
+        flat = trapped | (d_norm <= SKEW_FLAT * scale)  # rounding: no direction
+    w = d * (np.where(flat, 0.0, orient) / np.where(flat, 1.0, d_norm))[:, None]
+    w = lam_norm[:, None] * w
     if trapped.any():
         P = (J @ J_pinv)[trapped]
-        Q = None if omega is None else range_projector(J[trapped], omega)
-        w[trapped] = escape_direction(P, lam_range[trapped], Q)
-        w[lam_norm == 0] = 0.0  # at the goal: no term
-    return lam_norm[:, None] * w
+        esc = escape_direction(P, lam_range[trapped], None if Q is None else Q[trapped])
+        w[trapped] = reach[trapped, None] * esc  # at the goal, or no null part: zero
+    return w
 
 
 def range_projector(J: np.ndarray, omega: np.ndarray) -> np.ndarray:
