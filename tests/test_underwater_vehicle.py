@@ -11,6 +11,7 @@ from nsa.errors import SpecError
 from nsa.rollout import limit_controls, limit_with_drift, rollout
 from nsa.spec import benchmark_files, default_benchmark, load_benchmark
 from nsa.systems import UnderwaterVehicle
+from nsa.systems.underwater_heave import UnderwaterHeave
 from nsa.systems.underwater_vehicle import current_field
 
 TARGET = np.array([0.0, 0.0, 0.0])
@@ -234,3 +235,68 @@ def test_every_benchmark_fits():
         bench = load_benchmark(path)
         bench.check(UnderwaterVehicle(params=bench.parameters))
         assert 0.0 in bench.initial_states(uv)[:, 3]  # zero current in every grid
+
+
+# ---- the vehicle with heave (Example 2), the same hull ------------------------------------
+@pytest.fixture(scope="module")
+def uh():
+    return UnderwaterHeave()
+
+
+def test_both_vehicles_share_one_hull(uv, uh):
+    """The hull, its thruster sites and the water come from the shared includes: the same
+    numbers in both compiled models, the heave model adding a slide and a thruster."""
+    a, b = uv.model, uh.model
+    for name in ("hull", "nose"):
+        ga, gb = a.geom(name), b.geom(name)
+        np.testing.assert_array_equal(ga.size, gb.size)
+        np.testing.assert_array_equal(a.geom_fluid[ga.id], b.geom_fluid[gb.id])
+    assert a.body("hull").mass[0] == b.body("hull").mass[0]
+    for name in ("thruster_left", "thruster_right"):
+        np.testing.assert_array_equal(a.site(name).pos, b.site(name).pos)
+        np.testing.assert_array_equal(a.actuator(name).ctrlrange, b.actuator(name).ctrlrange)
+    assert (a.opt.density, a.opt.timestep) == (b.opt.density, b.opt.timestep)
+    assert b.nu == a.nu + 1 and b.nv == a.nv + 1
+
+
+def test_heave_added_mass_is_the_fluid_models_own(uh):
+    m = uh.model
+    virtual = m.opt.density * m.geom_fluid[m.geom("hull").id, 6:12]
+    heave = m.joint("heave").dofadr[0]
+    np.testing.assert_allclose(m.dof_armature[heave], virtual[2], rtol=1e-3)
+
+
+def test_the_heave_vehicle_is_neutrally_buoyant(uh):
+    """No thrust, still water: it hovers where it is set (gravcomp cancels the weight);
+    without gravcomp it sinks."""
+    x0 = np.array([[0.0, 0.0, -1.0, 0.3, 0.0, 0.0]])
+    batch = _batch(uh, x0)
+    _steps(uh, batch, 500, ctrl=np.zeros(3))
+    np.testing.assert_allclose(uh.observe(batch).x, x0[:, :4], atol=1e-9)
+    sinking = mujoco.MjModel.from_xml_path(str(uh.model_path()))
+    sinking.body_gravcomp[:] = 0.0
+    d = mujoco.MjData(sinking)
+    for _ in range(100):
+        mujoco.mj_step(sinking, d)
+    assert d.qpos[sinking.joint("heave").qposadr[0]] < -0.1
+
+
+def test_heave_J_against_the_simulated_motion(uh):
+    """The three loops hold a command u = (surge, heave, yaw rate): the velocity
+    approaches J u, heave included."""
+    rng = np.random.default_rng(2)
+    x0 = np.c_[rng.uniform(-2, 2, (4, 3)), rng.uniform(-np.pi, np.pi, 4), np.zeros((4, 2))]
+    u = np.c_[rng.uniform(0.2, 0.8, 4), rng.uniform(-0.3, 0.3, 4), rng.uniform(-0.05, 0.05, 4)]
+    batch = _batch(uh, x0)
+    heave, yaw = uh._v["heave"], uh._v["yaw"]
+    for _ in range(400):
+        G, c = uh.actuator_map(batch)
+        batch.ctrl[:] = limit_controls(
+            np.einsum("bij,bj->bi", G, u) + c, uh.model.actuator_ctrlrange
+        )[0]
+        uh.before_step(batch)
+        batch.step(stage=uh.observe_stage)
+    obs = uh.observe(batch)
+    xdot = np.c_[uh._ground_velocity(batch), batch.qvel[:, heave], batch.qvel[:, yaw]]
+    np.testing.assert_allclose(xdot, np.einsum("bij,bj->bi", obs.J, u) + obs.f, atol=0.02)
+    assert np.abs(batch.qvel[:, heave]).max() > 0.1  # the heave loop moved it
