@@ -93,6 +93,32 @@ def plane_trajectories(
     ax.grid(alpha=0.3)
 
 
+def state_series(
+    ax,
+    times: np.ndarray,
+    x: np.ndarray,
+    labels: list[str],
+    target: np.ndarray,
+    title: str,
+    angular: list[bool] | None = None,
+) -> None:
+    """Each state component of one run over time, in the style of the seed's Fig. 5, with
+    its target value dashed in the same colour. x (T, n); NaN after a run ended. Angular
+    components go on a right-hand axis of their own (degrees dwarf metres)."""
+    angular = [False] * len(labels) if angular is None else angular
+    right = ax.twinx() if any(angular) else None
+    for i, label in enumerate(labels):
+        color = f"C{i}"
+        on = right if angular[i] else ax
+        on.plot(times, x[:, i], lw=1.5, color=color)
+        on.axhline(target[i], color=color, ls="--", lw=0.8)
+        ax.plot([], [], lw=1.5, color=color, label=label)  # one legend for both axes
+    if right is not None:
+        right.set_ylabel(", ".join(lb for lb, a in zip(labels, angular) if a))
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, lw=0.3)
+
+
 def panels_figure(
     path: Path, draw, panels: list[dict], xlabel: str, ylabel: str, title: str | None = None
 ) -> None:

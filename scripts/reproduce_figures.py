@@ -38,6 +38,9 @@ class Figure:
     # only the points whose initial components (file units) have these values, e.g. one
     # current of a grid that sweeps several: the same starts under the same conditions
     where: tuple[tuple[str, float], ...] = ()
+    # "plane": the paths in the system's plane; "states": every state component of the
+    # one selected start over time
+    kind: str = "plane"
 
 
 FIGURES = (
@@ -78,11 +81,15 @@ FIGURES = (
     ),
     Figure(
         "fig5",
-        "skew4d",
+        "underwater_heave",
         "default",
         ("ikc", "nsa"),
-        "the 4-D skew-symmetric example: paths in the first two state components",
-        "4-D skew-symmetric example",
+        "Example 2, the 4-state, 3-input underwater vehicle with heave: x, y, z and heading "
+        "over time from one start, (-4 m, 4 m, 2 m, 90 deg), under IKC and under NSA in "
+        "its skew-symmetric form",
+        "underwater vehicle with heave",
+        (("x", -4.0), ("y", 4.0), ("z", 2.0), ("heading", 90.0)),
+        "states",
     ),
 )
 
@@ -185,6 +192,43 @@ def trajectory_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
     return path
 
 
+def states_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
+    """Every state component over time from the one start that `fig.where` selects, one
+    panel per controller."""
+    system = sweep.system
+    initial = sweep.points["initial"]
+    keep = np.ones(len(initial), dtype=bool)
+    for name, value in fig.where:
+        keep &= np.isclose(initial[:, system.initial_names.index(name)], value)
+    if keep.sum() != 1:
+        raise Missing(
+            f"{fig.name}: {keep.sum()} points of {fig.system}/{fig.benchmark} have "
+            + ", ".join(f"{k} = {v:g}" for k, v in fig.where)
+            + "; the figure needs one"
+        )
+    i = int(np.flatnonzero(keep)[0])
+    labels = [system.state_label(k) for k in range(system.n)]
+    panels = []
+    for c in fig.controllers:
+        if c not in sweep.trajectories:
+            raise Missing(f"{fig.name}: no {c} results for {fig.system}")
+        rec = sweep.points["controllers"][c]
+        verdict = "converged" if rec["converged"][i] else "not converged"
+        panels.append(
+            dict(
+                times=sweep.trajectories["times"],
+                x=sweep.trajectories[c][i],
+                labels=labels,
+                target=sweep.target(),
+                title=f"{fig.system}: {c}, {verdict}",
+                angular=list(system.angular),
+            )
+        )
+    path = out / f"{fig.name}_{fig.system}.png"
+    plots.panels_figure(path, plots.state_series, panels, "time [s]", "position [m]")
+    return path
+
+
 def convergence_figure(sweep: Sweep, out: Path) -> Path:
     """The grid of initial states coloured by time to converge, one panel per controller."""
     names = sweep.system.initial_names
@@ -256,7 +300,8 @@ def main(argv: list[str] | None = None) -> int:
                 raise Missing(f"{fig.system} has no benchmark {fig.benchmark!r}")
             if isinstance(sweep, Missing):
                 raise sweep
-            path = trajectory_figure(fig, sweep, out)
+            draw = states_figure if fig.kind == "states" else trajectory_figure
+            path = draw(fig, sweep, out)
         except Missing as err:
             print(f"{fig.name}: error: {err}", file=sys.stderr)
             rows.append((fig.name, fig.shows, f"missing: {err}"))
