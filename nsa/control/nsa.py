@@ -211,11 +211,10 @@ def avoidance_term(
     lam_norm = np.linalg.norm(lam, axis=-1)
     paired = omega is not None and not np.abs(omega).sum(axis=0).all()  # ker Omega
     if paired:  # the part of lambda in range(S), and with its null part
-        Q = range_projector(J, omega)
-        pair_norm = np.linalg.norm(bmv(Q, lam), axis=-1)
+        pair_norm = paired_norm(J, lam, omega)
         reach = np.hypot(pair_norm, along)
     else:
-        Q, pair_norm, reach = None, range_norm, lam_norm
+        pair_norm, reach = range_norm, lam_norm
     trapped = pair_norm <= np.sin(switch_angle) * reach
     safe_norm = np.where(trapped, 1.0, lam_norm)
     orient = orientation * np.clip(along / (orient_band * safe_norm), -1.0, 1.0)
@@ -230,7 +229,8 @@ def avoidance_term(
     w = lam_norm[:, None] * w
     if trapped.any():
         P = (J @ J_pinv)[trapped]
-        esc = escape_direction(P, lam_range[trapped], None if Q is None else Q[trapped])
+        Q = range_projector(J[trapped], omega) if paired else None
+        esc = escape_direction(P, lam_range[trapped], Q)
         w[trapped] = reach[trapped, None] * esc  # at the goal, or no null part: zero
     return w
 
@@ -240,6 +240,16 @@ def range_projector(J: np.ndarray, omega: np.ndarray) -> np.ndarray:
     for the paired inputs."""
     Jp = J[:, :, np.flatnonzero(np.abs(omega).sum(axis=0))]
     return Jp @ left_pinv(Jp)
+
+
+def paired_norm(J: np.ndarray, lam: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """|Q lambda| (B,), Q the projector onto the paired inputs' columns J_p, without
+    forming Q: |Q lambda|^2 = v^T (J_p^T J_p)^-1 v with v = J_p^T lambda (a k x k solve
+    per point instead of an n x n projector: this runs every control step)."""
+    Jp = J[:, :, np.flatnonzero(np.abs(omega).sum(axis=0))]
+    v = np.einsum("bji,bj->bi", Jp, lam)
+    G = np.einsum("bji,bjk->bik", Jp, Jp)
+    return np.sqrt(np.maximum(bdot(v, np.linalg.solve(G, v[:, :, None])[..., 0]), 0.0))
 
 
 @functools.lru_cache(maxsize=64)
