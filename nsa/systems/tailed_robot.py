@@ -21,9 +21,9 @@ compression, the height of the foot's sole above the floor and the body's initia
 velocity (world axes; the robot turns as one rigid body, so it carries that momentum).
 
 The tail's joint ranges are kept by the commands, not by the stops: `control_range` lets a
-tail servo move towards a stop at most at (distance to it) / STOP_TIME, so a joint slows to
-rest as it nears its stop (the rollout scales the whole command into that range, keeping
-its direction). `at_stop` counts the steps a tail joint still sits at a stop.
+tail servo move towards a stop at most at (distance to it) / stop_time (nsa.systems.stops),
+so a joint slows to rest as it nears its stop (the rollout scales the whole command into
+that range, keeping its direction). `at_stop` counts the steps a tail joint still sits at a stop.
 
 A run of a jump is scored at touchdown (`scored`): the first contact with the floor while
 the robot falls.
@@ -43,15 +43,11 @@ from nsa.systems.momentum import (
     body_rate_jacobian,
     momentum_map,
 )
+from nsa.systems.stops import ServoStops
 
 mujoco = import_mujoco()
 
 TAIL = ("tail_pitch", "tail_yaw")
-# A tail servo heading for its stop may move at most at (distance) / STOP_TIME: an
-# exponential approach with this time constant. It is STOP_LAG times the servo's own speed
-# loop time constant (I / kv, read from the model), so the servo follows the slowing
-# command closely and the joint comes to rest short of the stop instead of overshooting.
-STOP_LAG = 10.0
 # Touchdown: contact while the robot falls faster than from a 1 cm drop, sqrt(2 g 0.01), so
 # that the stance of the take-off (rising, or at rest) never counts.
 LANDING_DROP = 0.01  # m
@@ -100,16 +96,9 @@ class TailedRobot(System):
         gear = m.actuator_gear[:, 0]
         self._map = np.zeros((m.nu, len(TAIL)))
         self._map[np.arange(m.nu), self._act_joint] = gear  # velocity servo: gear * qdot
-        self._gear = gear
-        # The servos' speed loop time constant: joint inertia (with armature) over kv, at
-        # the model's reference pose; the tail's heaviest axis sets it.
-        d = mujoco.MjData(m)
-        mujoco.mj_forward(m, d)
-        M = np.zeros((m.nv, m.nv))
-        mujoco.mj_fullM(m, d, M)
-        kv = m.actuator_gainprm[:, 0] * gear**2
-        inertia = M[self._tail_dof[self._act_joint], self._tail_dof[self._act_joint]]
-        self.stop_time = STOP_LAG * float(np.max(inertia / kv))
+        # The tail's ranges kept by slowing its servos near the stops (nsa.systems.stops).
+        self.stops = ServoStops.of(m, range(m.nu))
+        self.stop_time = self.stops.stop_time
         # The foot's sole, in the body frame with the leg extended, and the leg's axis.
         leg = m.body("leg")
         foot = m.geom("foot")
@@ -141,18 +130,11 @@ class TailedRobot(System):
     # --- the commands keep the tail's range ---------------------------------------------
     def control_range(self, sim) -> np.ndarray:
         ranges = np.array(super().control_range(sim))  # a copy: the model's ctrlrange
-        q = sim.qpos[:, self._tail_qpos[self._act_joint]]  # (B, nu)
-        lo, hi = self.tail_range[self._act_joint].T
-        g = self._gear
-        # Toward a stop at most (distance) / stop_time; past one (pushed there), back in.
-        ranges[..., 1] = np.minimum(ranges[..., 1], g * (hi - q) / self.stop_time)
-        ranges[..., 0] = np.maximum(ranges[..., 0], g * (lo - q) / self.stop_time)
-        return ranges
+        return self.stops.narrow(ranges, sim.qpos)
 
     def at_stop(self, sim) -> np.ndarray:
         """A tail joint at or past a stop: where MuJoCo's limit constraint engages."""
-        q = sim.qpos[:, self._tail_qpos]
-        return ((q <= self.tail_range[:, 0]) | (q >= self.tail_range[:, 1])).any(axis=1)
+        return self.stops.at_stop(sim.qpos)
 
     def scored(self, sim) -> np.ndarray:
         """Touchdown: a contact (the robot's geoms touch only the floor) while falling."""

@@ -1,0 +1,67 @@
+"""Velocity servos that keep their joints' ranges by their commands, not by the stops.
+
+A servo heading for its joint's stop may move at most at (distance to it) / stop_time: an
+exponential approach, so the joint slows to rest as it nears the stop (the rollout scales
+the whole command into `System.control_range`, keeping its direction). stop_time is
+STOP_LAG times the slowest servo's own speed-loop time constant (joint inertia with
+armature over kv, read from the model at its reference pose), so each servo follows the
+slowing command closely and the joint comes to rest short of the stop instead of
+overshooting it. The tailed robot's tail and the floating arm's joints use it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from nsa.gl import import_mujoco
+
+mujoco = import_mujoco()
+
+STOP_LAG = 10.0
+
+
+@dataclass(frozen=True)
+class ServoStops:
+    """The velocity servos `actuators` (indices) of limited joints: their joints' qpos
+    addresses, ranges (k, 2) rad, the servos' gears and the common stop_time (s)."""
+
+    actuators: np.ndarray
+    qpos: np.ndarray
+    range: np.ndarray
+    gear: np.ndarray
+    stop_time: float
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, actuators, lag: float = STOP_LAG) -> ServoStops:
+        """For the named (or indexed) velocity servos of `model`, each on a limited hinge."""
+        act = np.array([model.actuator(a).id for a in actuators])
+        joints = model.actuator_trnid[act, 0]
+        dof = model.jnt_dofadr[joints]
+        gear = model.actuator_gear[act, 0].copy()
+        d = mujoco.MjData(model)
+        mujoco.mj_forward(model, d)
+        M = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, d, M)
+        kv = model.actuator_gainprm[act, 0] * gear**2
+        stop_time = lag * float(np.max(M[dof, dof] / kv))
+        return cls(
+            act, model.jnt_qposadr[joints].copy(), model.jnt_range[joints].copy(), gear, stop_time
+        )
+
+    def narrow(self, ranges: np.ndarray, qpos: np.ndarray) -> np.ndarray:
+        """ranges (B, nu, 2), a writable copy of the actuators' ranges, narrowed in place and
+        returned: towards a stop at most (distance) / stop_time; past one (pushed there),
+        back in."""
+        q = qpos[:, self.qpos]  # (B, k)
+        lo, hi = self.range.T
+        a, g = self.actuators, self.gear
+        ranges[:, a, 1] = np.minimum(ranges[:, a, 1], g * (hi - q) / self.stop_time)
+        ranges[:, a, 0] = np.maximum(ranges[:, a, 0], g * (lo - q) / self.stop_time)
+        return ranges
+
+    def at_stop(self, qpos: np.ndarray) -> np.ndarray:
+        """(B,) bool: a joint at or past a stop, where MuJoCo's limit constraint engages."""
+        q = qpos[:, self.qpos]
+        return ((q <= self.range[:, 0]) | (q >= self.range[:, 1])).any(axis=1)
