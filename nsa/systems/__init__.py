@@ -6,12 +6,13 @@ import importlib
 
 from nsa.errors import UnknownSystem
 from nsa.systems.base import Measure, Observation, System, single
+from nsa.systems.floating_arm import FloatingArm
 from nsa.systems.tailed_robot import TailedRobot
 from nsa.systems.underwater_vehicle import UnderwaterVehicle
 from nsa.systems.unicycle import Unicycle
 
 SYSTEMS: dict[str, type[System]] = {
-    cls.name: cls for cls in (Unicycle, TailedRobot, UnderwaterVehicle)
+    cls.name: cls for cls in (Unicycle, TailedRobot, UnderwaterVehicle, FloatingArm)
 }
 
 

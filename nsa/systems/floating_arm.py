@@ -1,0 +1,149 @@
+"""The free-floating space robot, `models/floating_arm.xml`: a satellite base with a 4-joint
+arm and two reaction wheels, the seed's Example 1, a 7-state, 6-input system.
+
+State x (7): the base's attitude as a rotation vector phi (R = exp([phi]), world axes; as
+the tailed robot's, sound for angles below 180 deg, which check_state enforces), then the
+arm's 4 joint angles (rad; degrees in files). Input u (6): the arm's 4 joint rates and the
+2 wheels' rates (rad/s), the velocity servos' set-points.
+
+J (7 x 6) from the conservation of angular momentum about the COM, through the same code as
+the tailed robot (nsa.systems.momentum): the base's body-frame angular velocity is
+w = J_b qdot + w_drift, J_b = -A_w^-1 A_s over the arm's and wheels' dofs, and
+phidot = J_r^-1(phi) w; the arm rows are the identity on the arm's rates and zero for the
+wheels. The wheels turn the base about its x and y axes only, so the null direction of J+
+is the base's z axis coupled to the arm (mostly its shoulder yaw). The drift f is the body
+rate the joints do not make (momentum the robot carries), read from the state as
+w - J_b qdot; zero here, as every benchmark starts at rest.
+
+The arm's joint ranges are kept by the commands (nsa.systems.stops, as the tailed robot's
+tail); the wheels are unlimited but for their speed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nsa.errors import SpecError
+from nsa.gl import import_mujoco
+from nsa.systems import so3
+from nsa.systems.base import Measure, Observation, System, single
+from nsa.systems.momentum import MomentumLayout, bind_fields, body_rate_jacobian, momentum_map
+from nsa.systems.stops import ServoStops
+
+mujoco = import_mujoco()
+
+ARM = ("shoulder_yaw", "shoulder_pitch", "elbow", "wrist")
+WHEELS = ("wheel_x", "wheel_y")
+INPUTS = ARM + WHEELS
+
+
+class FloatingArm(System):
+    name = "floating_arm"
+    model_file = "floating_arm.xml"
+    state_names = ("rx", "ry", "rz", *ARM)
+    angular = (True,) * 7  # degrees in files; the error below wraps none of them
+    input_names = tuple(f"{j}_rate" for j in INPUTS)
+    measures = (
+        Measure("orientation", (0, 1, 2), "deg", float(np.rad2deg(1.0))),
+        Measure("arm", (3, 4, 5, 6), "deg", float(np.rad2deg(1.0))),
+    )
+    trail_body = "link4"
+    plane = (2, 3)  # base yaw and shoulder yaw: the null direction's two main components
+    camera = "track"
+    observe_stage = int(mujoco.mjtStage.mjSTAGE_POS)  # cdof, cinert at the new state
+    required = {
+        "body": ("base", "link1", "link2", "link3", "link4", *WHEELS),
+        "joint": ("root", *INPUTS),
+        "actuator": INPUTS,
+    }
+
+    def __init__(self, model=None, params=None):
+        super().__init__(model, params)
+        m = self.model
+        self.layout = MomentumLayout.of(m, "base")
+        self._cols = self.layout.dofs(m, INPUTS)
+        root = m.joint("root")
+        self._qpos_root, self._dof_root = int(root.qposadr[0]), int(root.dofadr[0])
+        self._arm_qpos = np.array([int(m.joint(j).qposadr[0]) for j in ARM])
+        self._dof = np.array([int(m.joint(j).dofadr[0]) for j in INPUTS])
+        self.arm_range = np.array([m.joint(j).range for j in ARM])  # (4, 2) rad
+        # Each actuator a velocity servo on one joint: u_j -> ctrl_i = gear * u_j.
+        driven = [m.joint(m.actuator_trnid[i, 0]).name for i in range(m.nu)]
+        if sorted(driven) != sorted(INPUTS):
+            raise SpecError(
+                f"{self.name}: the actuators must drive {', '.join(INPUTS)}, one "
+                f"each; they drive {', '.join(driven)}"
+            )
+        self._map = np.zeros((m.nu, len(INPUTS)))
+        self._map[np.arange(m.nu), [INPUTS.index(j) for j in driven]] = m.actuator_gear[:, 0]
+        arm_actuators = [i for i in range(m.nu) if driven[i] in ARM]
+        self.stops = ServoStops.of(m, arm_actuators)
+
+    # --- the control state -------------------------------------------------------------
+    def observe(self, sim) -> Observation:
+        quat = sim.qpos[:, self._qpos_root + 3 : self._qpos_root + 7]
+        phi = so3.quat_to_rotvec(quat)
+        B = len(phi)
+        A_w, A_s = momentum_map(sim, self.layout)
+        Jb = body_rate_jacobian(A_w, A_s, self._cols)  # (B, 3, 6) body frame
+        qvel = sim.qvel
+        w = qvel[:, self._dof_root + 3 : self._dof_root + 6]  # body frame (free joint)
+        drift = w - np.einsum("bij,bj->bi", Jb, qvel[:, self._dof])
+        Jri = so3.right_jacobian_inv(phi)
+        J = np.zeros((B, 7, 6))
+        J[:, :3] = Jri @ Jb
+        J[:, 3:, :4] = np.eye(4)
+        f = np.zeros((B, 7))
+        f[:, :3] = np.einsum("bij,bj->bi", Jri, drift)
+        x = np.concatenate([phi, sim.qpos[:, self._arm_qpos]], axis=1)
+        return Observation(x, J, f)
+
+    def error(self, target: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The attitude's SO(3) error, log(R(x)^T R(target)), then the arm's difference
+        (unwrapped: the joints' ranges are narrower than a turn)."""
+        target = np.broadcast_to(np.asarray(target, dtype=float)[..., : self.n], x.shape)
+        return np.concatenate(
+            [so3.error(target[..., :3], x[..., :3]), target[..., 3:] - x[..., 3:]], axis=-1
+        )
+
+    @property
+    def input_map(self) -> np.ndarray:
+        return self._map
+
+    # --- the commands keep the arm's range ----------------------------------------------
+    def control_range(self, sim) -> np.ndarray:
+        ranges = np.array(super().control_range(sim))  # a copy: the model's ctrlrange
+        return self.stops.narrow(ranges, sim.qpos)
+
+    def at_stop(self, sim) -> np.ndarray:
+        return self.stops.at_stop(sim.qpos)
+
+    # --- initial conditions -------------------------------------------------------------
+    def set_state(self, sim, x0: np.ndarray) -> None:
+        """The base at the origin with attitude x0[:, :3], the arm at x0[:, 3:7], at rest
+        (zero momentum), wheels at angle 0."""
+        if not isinstance(sim, single):  # a Batch fills derived fields once they are bound
+            bind_fields(sim)
+        x0 = np.atleast_2d(x0)
+        q = sim.qpos
+        q[:] = 0.0
+        q[:, self._qpos_root + 3 : self._qpos_root + 7] = so3.rotvec_to_quat(x0[:, :3])
+        q[:, self._arm_qpos] = x0[:, 3:7]
+        sim.qvel[:] = 0.0
+
+    def check_state(self, x: np.ndarray, what: str) -> None:
+        super().check_state(x, what)
+        x = np.atleast_2d(x)
+        angle = np.rad2deg(np.linalg.norm(x[:, :3], axis=1))
+        if (angle >= 180.0).any():
+            raise SpecError(
+                f"{self.name}: every {what} needs an orientation angle below "
+                f"180 deg (the rotation vector's range), got {angle.max():.1f} deg"
+            )
+        for k, name in enumerate(ARM):
+            lo, hi = self.arm_range[k]
+            if ((x[:, 3 + k] < lo - 1e-9) | (x[:, 3 + k] > hi + 1e-9)).any():
+                raise SpecError(
+                    f"{self.name}: every {what} needs {name} within "
+                    f"[{np.rad2deg(lo):.0f}, {np.rad2deg(hi):.0f}] deg (the joint's range)"
+                )
