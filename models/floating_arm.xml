@@ -74,9 +74,9 @@
       <geom name="panel_left" type="box" size=".2 .4 .005" pos="0 .66 0" material="panel" mass="0"/>
       <geom name="panel_right" type="box" size=".2 .4 .005" pos="0 -.66 0" material="panel" mass="0"/>
       <geom name="top" type="cylinder" size=".06 .02" pos="0 0 .26" rgba=".9 .2 .2 1" mass="0"/>
-      <!-- A 3-D view that follows the robot's centre of mass, oblique from behind-left and above
-           (orientation fixed in the world). -->
-      <camera name="track" mode="trackcom" pos="-1.6 -3.2 2.2" xyaxes=".9 -.45 0 .2 .4 .9"/>
+      <!-- A 3-D view that follows the robot's centre of mass, from the side (-y) and
+           above, aimed at the arm (orientation fixed in the world). -->
+      <camera name="track" mode="trackcom" pos=".8 -3.2 1.3" xyaxes=".996 .093 0 -.035 .373 .927"/>
 
       <body name="wheel_x" pos="-.1 0 -.1">
         <joint name="wheel_x" class="wheel" axis="1 0 0"/>

@@ -154,3 +154,32 @@ def convergence_map(
     )
     ax.figure.colorbar(sc, ax=ax, shrink=0.8, label="time to converge [s]")
     ax.set_title(title)
+
+
+def state_histories(
+    path: Path,
+    times: np.ndarray,
+    thick: np.ndarray,
+    thin: np.ndarray,
+    labels: list[str],
+    target: np.ndarray,
+    title: str,
+    legend: tuple[str, str],
+) -> None:
+    """Every state component (T, n) over time from one start, as the seed's Fig. 4: one
+    controller in thick coloured lines, another in thin black lines, the target dotted."""
+    fig, ax = plt.subplots(figsize=(9, 5.5), dpi=110)
+    colours = plt.get_cmap("tab10")(np.arange(thick.shape[1]) % 10)
+    for i, label in enumerate(labels):
+        ax.plot(times, thick[:, i], color=colours[i], lw=3.0, alpha=0.8, label=label)
+        ax.plot(times, thin[:, i], color="k", lw=0.9)
+        ax.axhline(target[i], color=colours[i], lw=0.6, ls=":")
+    ax.plot([], [], color="grey", lw=3.0, label=f"{legend[0]} (thick)")
+    ax.plot([], [], color="k", lw=0.9, label=f"{legend[1]} (thin)")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("state (angles in deg)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=5, fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -38,6 +38,9 @@ class Figure:
     # only the points whose initial components (file units) have these values, e.g. one
     # current of a grid that sweeps several: the same starts under the same conditions
     where: tuple[tuple[str, float], ...] = ()
+    # "plane": paths in the system's plane; "time": every state component over time from
+    # the first start that `where` selects, the first controller thick, the second thin
+    kind: str = "plane"
 
 
 FIGURES = (
@@ -70,11 +73,21 @@ FIGURES = (
     ),
     Figure(
         "fig4",
-        "example7d",
+        "floating_arm",
         "default",
-        ("nsa_qp",),
-        "the 7-D example with NSA-QP: paths in the first two state components",
-        "7-D example",
+        ("nsa", "nsa_qp"),
+        "the 7-D example (a floating base with a 4-joint arm and 2 reaction wheels): the 7 "
+        "state components over time from one start, NSA (7-D cross product) thick, NSA-QP "
+        "thin",
+        "floating arm",
+        (
+            ("rx", 30.0),
+            ("ry", -30.0),
+            ("rz", 30.0),
+            ("shoulder_yaw", 45.0),
+            ("elbow", 60.0),
+        ),
+        kind="time",
     ),
     Figure(
         "fig5",
@@ -185,6 +198,41 @@ def trajectory_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
     return path
 
 
+def time_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
+    """The state over time from the first start `fig.where` selects: the first controller
+    in thick lines, the second in thin ones (the seed's Fig. 4)."""
+    system = sweep.system
+    initial = sweep.points["initial"]
+    keep = np.ones(len(initial), dtype=bool)
+    for name, value in fig.where:
+        keep &= np.isclose(initial[:, system.initial_names.index(name)], value)
+    if not keep.any():
+        raise Missing(f"{fig.name}: no point of {fig.system}/{fig.benchmark} is the start")
+    i = int(np.flatnonzero(keep)[0])
+    missing = [c for c in fig.controllers if c not in sweep.trajectories]
+    if missing:
+        raise Missing(f"{fig.name}: no {', '.join(missing)} results for {fig.system}")
+    thick, thin = (system.to_display(sweep.trajectories[c][i]) for c in fig.controllers[:2])
+    done = [
+        "converged" if sweep.points["controllers"][c]["converged"][i] else "not converged"
+        for c in fig.controllers[:2]
+    ]
+    start = ", ".join(f"{n} {v:g}" for n, v in zip(system.initial_names, initial[i]))
+    path = out / f"{fig.name}_{fig.system}.png"
+    plots.state_histories(
+        path,
+        sweep.trajectories["times"],
+        thick,
+        thin,
+        [system.state_label(k) for k in range(system.n)],
+        sweep.target(),
+        f"{fig.system}: {fig.controllers[0]} ({done[0]}) and {fig.controllers[1]} "
+        f"({done[1]}) from {start}",
+        fig.controllers[:2],
+    )
+    return path
+
+
 def convergence_figure(sweep: Sweep, out: Path) -> Path:
     """The grid of initial states coloured by time to converge, one panel per controller."""
     names = sweep.system.initial_names
@@ -256,7 +304,8 @@ def main(argv: list[str] | None = None) -> int:
                 raise Missing(f"{fig.system} has no benchmark {fig.benchmark!r}")
             if isinstance(sweep, Missing):
                 raise sweep
-            path = trajectory_figure(fig, sweep, out)
+            draw = time_figure if fig.kind == "time" else trajectory_figure
+            path = draw(fig, sweep, out)
         except Missing as err:
             print(f"{fig.name}: error: {err}", file=sys.stderr)
             rows.append((fig.name, fig.shows, f"missing: {err}"))
