@@ -212,7 +212,7 @@ def time_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
     missing = [c for c in fig.controllers if c not in sweep.trajectories]
     if missing:
         raise Missing(f"{fig.name}: no {', '.join(missing)} results for {fig.system}")
-    thick, thin = (system.to_display(sweep.trajectories[c][i]) for c in fig.controllers[:2])
+    thick, thin = (sweep.trajectories[c][i] for c in fig.controllers[:2])  # file units
     done = [
         "converged" if sweep.points["controllers"][c]["converged"][i] else "not converged"
         for c in fig.controllers[:2]
@@ -227,7 +227,7 @@ def time_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
         [system.state_label(k) for k in range(system.n)],
         sweep.target(),
         f"{fig.system}: {fig.controllers[0]} ({done[0]}) and {fig.controllers[1]} "
-        f"({done[1]}) from {start}",
+        f"({done[1]})\nfrom {start}",
         fig.controllers[:2],
     )
     return path
