@@ -93,32 +93,6 @@ def plane_trajectories(
     ax.grid(alpha=0.3)
 
 
-def state_series(
-    ax,
-    times: np.ndarray,
-    x: np.ndarray,
-    labels: list[str],
-    target: np.ndarray,
-    title: str,
-    angular: list[bool] | None = None,
-) -> None:
-    """Each state component of one run over time, in the style of the seed's Fig. 5, with
-    its target value dashed in the same colour. x (T, n); NaN after a run ended. Angular
-    components go on a right-hand axis of their own (degrees dwarf metres)."""
-    angular = [False] * len(labels) if angular is None else angular
-    right = ax.twinx() if any(angular) else None
-    for i, label in enumerate(labels):
-        color = f"C{i}"
-        on = right if angular[i] else ax
-        on.plot(times, x[:, i], lw=1.5, color=color)
-        on.axhline(target[i], color=color, ls="--", lw=0.8)
-        ax.plot([], [], lw=1.5, color=color, label=label)  # one legend for both axes
-    if right is not None:
-        right.set_ylabel(", ".join(lb for lb, a in zip(labels, angular) if a))
-    ax.set_title(title, fontsize=9)
-    ax.grid(True, lw=0.3)
-
-
 def panels_figure(
     path: Path, draw, panels: list[dict], xlabel: str, ylabel: str, title: str | None = None
 ) -> None:
@@ -180,3 +154,43 @@ def convergence_map(
     )
     ax.figure.colorbar(sc, ax=ax, shrink=0.8, label="time to converge [s]")
     ax.set_title(title)
+
+
+def state_histories(
+    path: Path,
+    times: np.ndarray,
+    thick: np.ndarray,
+    thin: np.ndarray,
+    labels: list[str],
+    target: np.ndarray,
+    title: str,
+    legend: tuple[str, str],
+    angular: list[bool] | None = None,
+) -> None:
+    """Every state component (T, n) over time from one start, as the seed's Figs. 4 and 5:
+    one controller in thick coloured lines, another in thin black lines, the target
+    dotted. Where the state mixes lengths and angles, the angles (degrees, which dwarf
+    metres) go on a right-hand axis of their own."""
+    fig, ax = plt.subplots(figsize=(9, 5.5), dpi=110)
+    angular = [False] * len(labels) if angular is None else list(angular)
+    right = ax.twinx() if any(angular) and not all(angular) else None
+    colours = plt.get_cmap("tab10")(np.arange(thick.shape[1]) % 10)
+    for i, label in enumerate(labels):
+        on = right if right is not None and angular[i] else ax
+        on.plot(times, thick[:, i], color=colours[i], lw=3.0, alpha=0.8)
+        on.plot(times, thin[:, i], color="k", lw=0.9)
+        on.axhline(target[i], color=colours[i], lw=0.6, ls=":")
+        ax.plot([], [], color=colours[i], lw=3.0, label=label)  # one legend for both axes
+    ax.plot([], [], color="grey", lw=3.0, label=f"{legend[0]} (thick)")
+    ax.plot([], [], color="k", lw=0.9, label=f"{legend[1]} (thin)")
+    ax.set_xlabel("time [s]")
+    if right is not None:
+        ax.set_ylabel(", ".join(lb for lb, a in zip(labels, angular) if not a))
+        right.set_ylabel(", ".join(lb for lb, a in zip(labels, angular) if a))
+    else:
+        ax.set_ylabel("state (angles in deg)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=5, fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -38,8 +38,8 @@ class Figure:
     # only the points whose initial components (file units) have these values, e.g. one
     # current of a grid that sweeps several: the same starts under the same conditions
     where: tuple[tuple[str, float], ...] = ()
-    # "plane": the paths in the system's plane; "states": every state component of the
-    # one selected start over time
+    # "plane": paths in the system's plane; "time": every state component over time from
+    # the first start that `where` selects, the first controller thick, the second thin
     kind: str = "plane"
 
 
@@ -73,23 +73,33 @@ FIGURES = (
     ),
     Figure(
         "fig4",
-        "example7d",
+        "floating_arm",
         "default",
-        ("nsa_qp",),
-        "the 7-D example with NSA-QP: paths in the first two state components",
-        "7-D example",
+        ("nsa", "nsa_qp"),
+        "the 7-D example (a floating base with a 4-joint arm and 2 reaction wheels): the 7 "
+        "state components over time from one start, NSA (7-D cross product) thick, NSA-QP "
+        "thin",
+        "floating arm",
+        (
+            ("rx", 30.0),
+            ("ry", -30.0),
+            ("rz", 30.0),
+            ("shoulder_yaw", 45.0),
+            ("elbow", 60.0),
+        ),
+        kind="time",
     ),
     Figure(
         "fig5",
         "underwater_heave",
         "default",
-        ("ikc", "nsa"),
+        ("nsa", "ikc"),
         "Example 2, the 4-state, 3-input underwater vehicle with heave: x, y, z and heading "
-        "over time from one start, (-4 m, 4 m, 2 m, 90 deg), under IKC and under NSA in "
-        "its skew-symmetric form",
+        "over time from one start, (-4 m, 4 m, 2 m, 90 deg), NSA in its skew-symmetric "
+        "form thick, IKC thin",
         "underwater vehicle with heave",
         (("x", -4.0), ("y", 4.0), ("z", 2.0), ("heading", 90.0)),
-        "states",
+        kind="time",
     ),
 )
 
@@ -192,40 +202,39 @@ def trajectory_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
     return path
 
 
-def states_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
-    """Every state component over time from the one start that `fig.where` selects, one
-    panel per controller."""
+def time_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
+    """The state over time from the first start `fig.where` selects: the first controller
+    in thick lines, the second in thin ones (the seed's Fig. 4)."""
     system = sweep.system
     initial = sweep.points["initial"]
     keep = np.ones(len(initial), dtype=bool)
     for name, value in fig.where:
         keep &= np.isclose(initial[:, system.initial_names.index(name)], value)
-    if keep.sum() != 1:
-        raise Missing(
-            f"{fig.name}: {keep.sum()} points of {fig.system}/{fig.benchmark} have "
-            + ", ".join(f"{k} = {v:g}" for k, v in fig.where)
-            + "; the figure needs one"
-        )
+    if not keep.any():
+        raise Missing(f"{fig.name}: no point of {fig.system}/{fig.benchmark} is the start")
     i = int(np.flatnonzero(keep)[0])
-    labels = [system.state_label(k) for k in range(system.n)]
-    panels = []
-    for c in fig.controllers:
-        if c not in sweep.trajectories:
-            raise Missing(f"{fig.name}: no {c} results for {fig.system}")
-        rec = sweep.points["controllers"][c]
-        verdict = "converged" if rec["converged"][i] else "not converged"
-        panels.append(
-            dict(
-                times=sweep.trajectories["times"],
-                x=sweep.trajectories[c][i],
-                labels=labels,
-                target=sweep.target(),
-                title=f"{fig.system}: {c}, {verdict}",
-                angular=list(system.angular),
-            )
-        )
+    missing = [c for c in fig.controllers if c not in sweep.trajectories]
+    if missing:
+        raise Missing(f"{fig.name}: no {', '.join(missing)} results for {fig.system}")
+    thick, thin = (sweep.trajectories[c][i] for c in fig.controllers[:2])  # file units
+    done = [
+        "converged" if sweep.points["controllers"][c]["converged"][i] else "not converged"
+        for c in fig.controllers[:2]
+    ]
+    start = ", ".join(f"{n} {v:g}" for n, v in zip(system.initial_names, initial[i]))
     path = out / f"{fig.name}_{fig.system}.png"
-    plots.panels_figure(path, plots.state_series, panels, "time [s]", "position [m]")
+    plots.state_histories(
+        path,
+        sweep.trajectories["times"],
+        thick,
+        thin,
+        [system.state_label(k) for k in range(system.n)],
+        sweep.target(),
+        f"{fig.system}: {fig.controllers[0]} ({done[0]}) and {fig.controllers[1]} "
+        f"({done[1]})\nfrom {start}",
+        fig.controllers[:2],
+        list(system.angular),
+    )
     return path
 
 
@@ -300,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise Missing(f"{fig.system} has no benchmark {fig.benchmark!r}")
             if isinstance(sweep, Missing):
                 raise sweep
-            draw = states_figure if fig.kind == "states" else trajectory_figure
+            draw = time_figure if fig.kind == "time" else trajectory_figure
             path = draw(fig, sweep, out)
         except Missing as err:
             print(f"{fig.name}: error: {err}", file=sys.stderr)
