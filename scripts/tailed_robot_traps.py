@@ -2,6 +2,8 @@
 horizon, splits the unconverged runs into those with a tail joint within 2 deg of a stop
 (the commands slow the tail to rest there and the limiter freezes the whole command) and
 those with lambda = K e within 8 deg of the null line of J+ (|cos| > 0.99: IKC's trap).
+Of those at a stop it counts the ones with lambda nearly in range(J) (|cos| < 0.1): no null
+space trap, but a descent that needs more tail travel than the range has left.
 
     python scripts/tailed_robot_traps.py > results/tailed_robot/flight/traps.txt
 """
@@ -26,9 +28,9 @@ for label, controller in bench.build_controllers().items():
             lam = np.asarray(controller.K) * robot.error(np.zeros(3), o.x)
             t = null_direction(o.J, left_pinv(o.J))
             end["cos"] = np.abs(np.einsum("bi,bi->b", t, lam)) / np.linalg.norm(lam, axis=1)
-            q = batch.qpos[:, [-2, -1]]
-            margin = robot.tail_range[None, :, 1] - np.abs(q)  # symmetric ranges
-            end["margin"] = np.rad2deg(margin).min(axis=1)
+            q = batch.qpos[:, robot.stops.qpos]
+            lo, hi = robot.stops.range.T
+            end["margin"] = np.rad2deg(np.minimum(q - lo, hi - q)).min(axis=1)
 
     r = rollout(
         robot,
@@ -44,8 +46,10 @@ for label, controller in bench.build_controllers().items():
     bad = ~r.records["converged"]
     stop = bad & (end["margin"] < 2.0)
     null = bad & ~stop & (end["cos"] > 0.99)
+    ranged = stop & (end["cos"] < 0.1)
     print(
         f"{label}: unconverged {bad.sum()}/{len(bad)}; tail within 2 deg of a stop: "
-        f"{stop.sum()}; else lambda within 8 deg of the null line of J+: {null.sum()}; "
+        f"{stop.sum()} (of them lambda within 6 deg of range(J): {ranged.sum()}); else "
+        f"lambda within 8 deg of the null line of J+: {null.sum()}; "
         f"other: {(bad & ~stop & ~null).sum()}"
     )
