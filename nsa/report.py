@@ -118,6 +118,17 @@ def render(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+# A trajectory figure draws at most this many runs, evenly spaced over the sweep: more lines
+# than that read as a blot, and drawing 10^5 of them costs more memory than the sweep.
+MAX_DRAWN_RUNS = 2000
+
+
+def drawn_runs(n: int, most: int = MAX_DRAWN_RUNS) -> np.ndarray:
+    """The indices of the runs a trajectory figure of n runs draws: all, or `most` of them
+    evenly spaced, the first and the last included."""
+    return np.unique(np.linspace(0, n - 1, min(n, most)).astype(int))
+
+
 def write_figures(out: Path, summary: dict) -> None:
     """The trajectory figure of every controller, from the written result files."""
     system = get_system(summary["system_ref"])()
@@ -128,19 +139,22 @@ def write_figures(out: Path, summary: dict) -> None:
     a, b = system.plane
     for name in summary["controllers"]:
         rec = points["controllers"][name]
+        n = len(rec["converged"])
+        drawn = drawn_runs(n)
+        subset = "" if len(drawn) == n else f" ({len(drawn)} of {n} runs drawn)"
         plots.panels_figure(
             out / f"trajectories_{name}.png",
             plots.plane_trajectories,
             [
                 dict(
-                    trajectory=trajectories[name][..., [a, b]],
+                    trajectory=trajectories[name][drawn][..., [a, b]],
                     target=target[[a, b]],
-                    converged=rec["converged"],
-                    diverged=rec["diverged"],
+                    converged=np.asarray(rec["converged"])[drawn],
+                    diverged=np.asarray(rec["diverged"])[drawn],
                     null_line=line,
                     title=f"{system.name}: {name}, "
                     f"{100 * summary['controllers'][name]['converged_fraction']:.1f}% "
-                    "converged",
+                    f"converged{subset}",
                 )
             ],
             xlabel=system.state_label(a),

@@ -4,9 +4,11 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from nsa import bench
+from nsa.report import MAX_DRAWN_RUNS, drawn_runs
 from nsa.spec import benchmark_path
 from nsa.systems import get_system
 
@@ -253,3 +255,12 @@ def test_a_missing_model_file_is_one_line(tmp_path):
 
 def test_no_grid_flag_says_what_to_do(tmp_path):
     _one_line_error(run_cli("unicycle", "--out", str(tmp_path)), "--grid")
+
+
+def test_trajectory_figures_draw_a_bounded_subset_of_big_sweeps():
+    """A figure of 10^5 paths is a blot and costs more memory than the sweep: at most
+    MAX_DRAWN_RUNS are drawn, evenly spaced, ends included; small sweeps draw every run."""
+    np.testing.assert_array_equal(drawn_runs(300), np.arange(300))
+    big = drawn_runs(100_000)
+    assert len(big) == MAX_DRAWN_RUNS and big[0] == 0 and big[-1] == 99_999
+    assert np.ptp(np.diff(big)) <= 1  # evenly spaced
