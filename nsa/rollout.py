@@ -424,7 +424,9 @@ def _closed_loop(
             sensed = sensor.read()
             G, c = system.actuator_map(batch)
             ctrlrange = system.control_range(batch)
-            limits = InputLimits(G, c, ctrlrange[..., 0], ctrlrange[..., 1])
+            limits = InputLimits(
+                G, c, ctrlrange[..., 0], ctrlrange[..., 1], system.range_barrier(batch)
+            )
             with np.errstate(all="ignore"):
                 try:  # a controller that raises fails its own run, not the sweep
                     u, events = checked_command(

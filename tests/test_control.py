@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 
-from nsa.control import IKC, NSA
+from nsa.control import IKC, NSA, InputLimits
 from nsa.control.linalg import bdot, bmv, cross, left_pinv, null_direction
 from nsa.control.nsa import (
     MAX_SWITCH_ANGLE,
     avoidance_term,
     range_projector,
+    range_slide,
     skew_direction,
     skew_input_form,
 )
@@ -433,3 +434,39 @@ def test_skew_nsa_converges_on_the_heave_vehicles_kinematic_twin():
     assert rate(NSA(**gains, kN=1.2, skew_pairs=[[0, 2]])) >= 0.95
     assert rate(NSA(**gains, kN=1.2, skew_pairs=[[0, 2]], orientation="away")) < 0.2
     assert rate(IKC(**gains)) < 0.2
+
+
+@pytest.mark.parametrize("n", [3, 7])
+def test_range_slide_does_no_work_on_v_and_lowers_the_barrier(n):
+    """The slide is -grad W projected off J^T lambda: lambda^T J u_slide = 0 (NSA's Vdot
+    unchanged, to rounding) and grad W^T u_slide <= 0 (the barrier does not rise)."""
+    m = n - 1
+    J = RNG.normal(size=(B, n, m))
+    lam = RNG.normal(size=(B, n))
+    grad = RNG.normal(size=(B, m)) * RNG.uniform(0.0, 3.0, size=(B, 1))
+    slide = range_slide(J, lam, grad)
+    assert np.abs(slide).max() > 0.1
+    np.testing.assert_allclose(bdot(lam, bmv(J, slide)), 0.0, atol=1e-9)
+    assert (bdot(grad, slide) <= 1e-12).all()
+    np.testing.assert_allclose(range_slide(J, lam, np.zeros_like(grad)), 0.0)
+
+
+def test_nsa_adds_the_range_slide_only_with_a_range_gain_and_a_barrier():
+    J = RNG.normal(size=(B, 3, 2))
+    e = RNG.normal(size=(B, 3))
+    f = np.zeros_like(e)
+    grad = RNG.normal(size=(B, 2))
+    limits = InputLimits(
+        np.broadcast_to(np.eye(2), (B, 2, 2)), f[:, :2], -f[:, :2] - 9, f[:, :2] + 9
+    )
+    plain, ranged = NSA(K=(1, 1, 1)), NSA(K=(1, 1, 1), range_gain=0.5)
+    with_grad = limits._replace(range_gradient=grad)
+    np.testing.assert_array_equal(ranged.command(e, J, f, limits), plain.command(e, J, f))
+    np.testing.assert_array_equal(plain.command(e, J, f, with_grad), plain.command(e, J, f))
+    np.testing.assert_allclose(
+        ranged.command(e, J, f, with_grad),
+        plain.command(e, J, f) + range_slide(J, plain.lam(e), 0.5 * grad),
+        atol=1e-12,
+    )
+    with pytest.raises(ValueError, match="range_gain"):
+        NSA(K=(1, 1, 1), range_gain=-1.0)

@@ -15,6 +15,7 @@ from nsa.rollout import limit_controls, rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import get_system, single, so3
 from nsa.systems.base import System
+from nsa.systems.stops import RANGE_MARGIN, barrier_slope
 
 POS = mujoco.mjtStage.mjSTAGE_POS
 
@@ -307,3 +308,41 @@ def test_in_flight_nsa_levels_the_body_only_with_t_oriented_away(robot):
             progress=False,
         ).records["converged"]
     assert done["away"].all() and not done["towards"].any()
+
+
+def test_range_barrier_slope_is_the_derivative_of_the_barrier():
+    """w(z) = (|z| - a)^2 / (1 - |z|) beyond the margin a, 0 inside: the slope the
+    controllers use is its derivative, zero inside, odd, growing towards the stops."""
+    a = RANGE_MARGIN
+    z = np.linspace(-0.99, 0.99, 2001)
+    w = np.where(np.abs(z) > a, (np.abs(z) - a) ** 2 / (1 - np.abs(z)), 0.0)
+    np.testing.assert_allclose(
+        barrier_slope(z)[1:-1], np.gradient(w, z)[1:-1], rtol=2e-2, atol=1e-3
+    )
+    assert (barrier_slope(np.linspace(-a, a, 11)) == 0).all()
+    outer = np.linspace(a + 0.01, 0.99, 50)
+    assert (np.diff(barrier_slope(outer)) > 0).all()
+    np.testing.assert_array_equal(barrier_slope(-outer), -barrier_slope(outer))
+
+
+def test_range_slide_frees_a_tail_held_at_its_stop(robot):
+    """A start whose direct descent runs the tail into its pitch stop with 24 deg of error
+    left (lambda in range(J): no null-space trap): NSA's slide along V's level set, away
+    from the stop, reaches the target within the flight's 1.5 s; without it NSA does not."""
+    bench = load_benchmark(benchmark_path(robot, "flight"))
+    x0 = flight_starts(robot, [[36.7, 12.3, 20.3, 44.8, 18.4]])
+    done = {}
+    for gain in (0.0, 0.1):
+        nsa = NSA(K=(1.0, 1.0, 1.0), kK=8.0, kN=48.0, orientation="away", range_gain=gain)
+        done[gain] = rollout(
+            robot,
+            nsa,
+            x0,
+            bench.target_state(robot),
+            bench.horizon,
+            bench.tolerances(robot),
+            nthread=1,
+            progress=False,
+        ).records
+    assert done[0.1]["converged"].all() and not done[0.0]["converged"].any()
+    assert (done[0.1]["at_stop"] == 0).all()

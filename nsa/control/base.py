@@ -21,12 +21,19 @@ class InputLimits(NamedTuple):
     G (B, nu, m) and c (B, nu) the system's (possibly state-dependent) map from u to
     actuator controls, lo and hi (B, nu) the actuators' admissible controls (+-inf:
     unlimited), per simulation since they may depend on the state (System.control_range).
+
+    `range_gradient` (B, m), where the inputs move joints whose ranges the commands must
+    keep (a tail), is the gradient in u of the system's range barrier W (System.
+    range_barrier): zero away from the stops, growing without bound at them. A controller
+    may lower W with its commands (NSA's `range_gain`: along the level sets of V); None
+    where the system has no such joints.
     """
 
     G: np.ndarray
     c: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
+    range_gradient: np.ndarray | None = None
 
 
 def index_pairs(who: str, what: str, value) -> tuple[tuple[int, int], ...]:

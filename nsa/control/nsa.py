@@ -218,6 +218,17 @@ def paired_norm(J: np.ndarray, lam: np.ndarray, omega: np.ndarray) -> np.ndarray
     return np.sqrt(np.maximum(bdot(v, np.linalg.solve(G, v[:, :, None])[..., 0]), 0.0))
 
 
+def range_slide(J: np.ndarray, lam: np.ndarray, grad_W: np.ndarray) -> np.ndarray:
+    """-grad_W (B, m) projected off J^T lambda: an input that lowers W, a barrier on the
+    ranges of the joints the inputs move (grad_W its gradient in u), along the level set
+    of V. lambda^T J u = (J^T lambda)^T u = 0, so it leaves Vdot as it is, and Wdot gains
+    -|projected grad_W|^2 <= 0 (docs/method.md, "The tailed robot's joint ranges")."""
+    g = bmv(np.swapaxes(J, -1, -2), lam)  # J^T lambda: the only direction that changes V
+    gg = bdot(g, g)
+    along = np.divide(bdot(g, grad_W), gg, out=np.zeros_like(gg), where=gg > 0)
+    return -(grad_W - along[:, None] * g)
+
+
 @functools.lru_cache(maxsize=64)
 def _omega(pairs: tuple[tuple[int, int], ...] | None, m: int) -> np.ndarray:
     pairs = default_pairs(m) if pairs is None else pairs
@@ -236,7 +247,8 @@ class NSA(Controller):
     "cross" (lambda x t, n = 3 or 7), "skew" (S lambda, S = J Omega J^T, any n) or "auto"
     (cross where it exists); `skew_pairs`, pairs of input indices, build Omega (default:
     consecutive pairs; an input left out spans ker Omega, so leave out one decoupled from
-    the null direction)."""
+    the null direction). `range_gain` (default 0: off) adds the range slide (`range_slide`)
+    where the system's inputs move joints whose ranges the commands must keep."""
 
     kN: float = 3.0
     orient_band: float = 0.1
@@ -244,6 +256,7 @@ class NSA(Controller):
     orientation: str = "towards"
     form: str = "auto"
     skew_pairs: tuple | None = field(default=None, metadata={"check": "index_pairs"})
+    range_gain: float = 0.0
 
     name = "nsa"
 
@@ -269,6 +282,10 @@ class NSA(Controller):
             )
         if self.form == "cross" and self.skew_pairs is not None:
             raise ValueError(f"{self.name}: skew_pairs apply to form skew or auto, not cross")
+        if not 0 <= self.range_gain < np.inf:
+            raise ValueError(
+                f"{self.name}: range_gain must be >= 0 and finite, got {self.range_gain}"
+            )
 
     def check_dimensions(self, n: int, m: int) -> None:
         super().check_dimensions(n, m)
@@ -302,6 +319,15 @@ class NSA(Controller):
         )
         return lam, J_pinv, self.kK * lam + self.kN * term - f
 
+    def unconstrained(self, e, J, f, limits=None):
+        """lambda and NSA's input J+ r, plus, with `range_gain` and a system whose inputs
+        move joints with ranges to keep (InputLimits.range_gradient), the range slide."""
+        lam, J_pinv, r = self.target_rate(e, J, f)
+        u = bmv(J_pinv, r)
+        grad = None if limits is None or not self.range_gain else limits.range_gradient
+        if grad is not None:
+            u = u + range_slide(J, lam, self.range_gain * np.asarray(grad))
+        return lam, u
+
     def command(self, e, J, f, limits=None):
-        _, J_pinv, r = self.target_rate(e, J, f)
-        return bmv(J_pinv, r)
+        return self.unconstrained(e, J, f, limits)[1]

@@ -91,8 +91,7 @@ class NSAQP(NSA):
             )
 
     def command(self, e, J, f, limits=None):
-        lam, J_pinv, r = self.target_rate(e, J, f)
-        unconstrained = bmv(J_pinv, r)
+        lam, unconstrained = self.unconstrained(e, J, f, limits)
         if limits is None:
             return unconstrained
         JT = np.swapaxes(J, -1, -2)

@@ -224,6 +224,14 @@ class System:
         ranges = np.where(m.actuator_ctrllimited[:, None].astype(bool), m.actuator_ctrlrange, free)
         return np.broadcast_to(ranges, (len(sim.qpos), m.nu, 2))
 
+    def range_barrier(self, sim) -> np.ndarray | None:
+        """The gradient (B, m), in the inputs u, of a barrier W on the ranges of the joints
+        the inputs move, for every simulation of `sim` (nsa.systems.stops: zero in the
+        middle of each range, growing without bound at its stops). Controllers may keep W
+        down with their commands (InputLimits.range_gradient). None (the default): the
+        inputs move no joint whose range the commands must keep."""
+        return None
+
     def scored(self, sim) -> np.ndarray | None:
         """(B,) bool: where a run ends now and is judged at this state (a landing jump is
         scored at touchdown). The rollout stops stepping such a simulation, which is no

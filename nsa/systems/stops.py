@@ -20,6 +20,20 @@ from nsa.gl import import_mujoco
 mujoco = import_mujoco()
 
 STOP_LAG = 10.0
+# The range barrier W = sum_j w(z_j), z_j in (-1, 1) a joint's position across its range:
+# zero within RANGE_MARGIN of the middle (as a fraction of the half-range), where commands
+# move freely, and w = (|z| - a)^2 / (1 - |z|) beyond, which meets zero with zero slope
+# and grows without bound at the stops. Past a stop (pushed there) its slope is held at
+# that of z = BARRIER_CAP, large and finite.
+RANGE_MARGIN = 0.5
+BARRIER_CAP = 0.999
+
+
+def barrier_slope(z: np.ndarray) -> np.ndarray:
+    """dw/dz of the range barrier at normalised joint positions z."""
+    a = np.minimum(np.abs(z), BARRIER_CAP)
+    d = np.maximum(a - RANGE_MARGIN, 0.0)
+    return np.sign(z) * (2.0 * d * (1.0 - a) + d * d) / (1.0 - a) ** 2
 
 
 @dataclass(frozen=True)
@@ -60,6 +74,13 @@ class ServoStops:
         ranges[:, a, 1] = np.minimum(ranges[:, a, 1], g * (hi - q) / self.stop_time)
         ranges[:, a, 0] = np.maximum(ranges[:, a, 0], g * (lo - q) / self.stop_time)
         return ranges
+
+    def barrier(self, qpos: np.ndarray) -> np.ndarray:
+        """dW/dq (B, k) of the range barrier, per joint of these servos (rad^-1)."""
+        q = qpos[:, self.qpos]
+        lo, hi = self.range.T
+        half = (hi - lo) / 2
+        return barrier_slope((q - (lo + hi) / 2) / half) / half
 
     def at_stop(self, qpos: np.ndarray) -> np.ndarray:
         """(B,) bool: a joint at or past a stop, where MuJoCo's limit constraint engages."""

@@ -132,6 +132,12 @@ class TailedRobot(System):
         ranges = np.array(super().control_range(sim))  # a copy: the model's ctrlrange
         return self.stops.narrow(ranges, sim.qpos)
 
+    def range_barrier(self, sim) -> np.ndarray:
+        """The tail's range barrier in the inputs: input j is joint TAIL[j]'s rate."""
+        grad = np.zeros((len(sim.qpos), len(TAIL)))
+        grad[:, self._act_joint] = self.stops.barrier(sim.qpos)
+        return grad
+
     def at_stop(self, sim) -> np.ndarray:
         """A tail joint at or past a stop: where MuJoCo's limit constraint engages."""
         return self.stops.at_stop(sim.qpos)
