@@ -10,7 +10,9 @@ uniformly in the benchmark grid's box (seed `--seed`: the reported grid is a lat
 two sets share no point), with the benchmark's horizon, tolerances, limits and sensing.
 Objective, the same for all: the most converged starts; among those within one start of the
 best, the lowest median time to converge. Writes results/SYSTEM/tuning.json and tuning.md;
-the chosen gains are then copied into the benchmark file by hand (the .md says which).
+the chosen gains are then copied into the benchmark file by hand, or not (IKC and NSA
+keep the system's default benchmark's gains); tuning.md says which (`--render` rewrites it
+from tuning.json).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from pathlib import Path
 
 from nsa.grid import Axis, Grid
 from nsa.metrics import summarize
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.spec import Benchmark, benchmark_path, default_benchmark, load_benchmark
 from nsa.sweep import run_block
 from nsa.systems import get_system
 
@@ -89,6 +91,94 @@ def score(s: dict) -> tuple:
     return s["converged"], -(s["time_to_converge"]["median"] or float("inf"))
 
 
+def _gains(settings: dict) -> dict:
+    return {k: v for k, v in settings.items() if k not in ("type", "limiting")}
+
+
+def _fmt_gains(gains: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in gains.items())
+
+
+def adoption(label: str, entry: dict, adopted: dict, default: Benchmark) -> str:
+    """One line: whether the benchmark file's gains for `label` are the tuning's pick, and
+    if not, which gains it has and why (those of the system's default benchmark: IKC and
+    NSA are compared at their published gains)."""
+    chosen = entry["chosen"]["gains"]
+    if label not in adopted:
+        return f"- {label}: not in the benchmark file; the tuning's pick is {_fmt_gains(chosen)}."
+    have = _gains(adopted[label])
+    if have == chosen:
+        return f"- {label}: the tuning's pick ({_fmt_gains(chosen)}) is the benchmark file's."
+    kind = entry["type"]
+    published = [
+        lab
+        for lab, st in default.controllers.items()
+        if st.get("type", lab) == kind and _gains(st) == have
+    ]
+    why = (
+        f"the gains of the system's default benchmark ({default.name}.toml, [controllers."
+        f"{published[0]}]), kept so that the baselines table compares against the published "
+        "benchmark"
+        if published
+        else "gains set by hand in the benchmark file (see its comments)"
+    )
+    return (
+        f"- {label}: NOT adopted. The tuning would pick {_fmt_gains(chosen)}; the benchmark "
+        f"file has {_fmt_gains(have)}: {why}."
+    )
+
+
+def render(report: dict, adopted: dict, default: Benchmark) -> str:
+    """tuning.md from a tuning.json `report` and the benchmark file's controllers
+    `adopted` (label -> settings): the candidates' table, the tuning's pick of each
+    controller in bold, and which picks the benchmark file adopted."""
+    system, bench = report["system"], report["benchmark"]
+    cmd = f"python scripts/tune.py --system {system} --benchmark {bench}"
+    if report.get("starts", "random") == "random":
+        cmd += f" --samples {report['samples']} --seed {report['seed']}"
+        starts = (
+            f"the same {report['samples']} random starts (seed {report['seed']}) in the grid's box"
+        )
+    else:
+        cmd += f" --starts midpoints --keep {','.join(report['keep'])}"
+        n = report.get("n_starts") or next(iter(report["controllers"].values()))["chosen"]["n"]
+        starts = (
+            f"the same {n} starts, the midpoints between the reported lattice's points "
+            f"(the axes {', '.join(report['keep']) or 'none'} kept as reported)"
+        )
+    only = report.get("only_rerun")
+    lines = [
+        f"# Tuning: {system} / {bench}",
+        "",
+        f"`{cmd}`: every controller's candidates on {starts}, disjoint from the reported "
+        f"lattice; horizon {report['horizon']} s, tolerances {report['tolerance']}. "
+        f"Objective: {report['objective']}. **Bold**: the tuning's pick for each "
+        f"controller. Whether benchmarks/{system}/{bench}.toml adopted it is stated below "
+        "the table."
+        + (
+            f" Rows of {', '.join(only)} from a rerun with `--only {','.join(only)}`."
+            if only
+            else ""
+        ),
+        "",
+        "| controller | gains | converged | t50 [s] | t90 [s] |",
+        "|---|---|---|---|---|",
+    ]
+    fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+    for label, entry in report["controllers"].items():
+        for row in entry["candidates"]:
+            mark = "**" if row == entry["chosen"] else ""
+            lines.append(
+                f"| {label} | {mark}{_fmt_gains(row['gains'])}{mark} | "
+                f"{row['converged']}/{row['n']} | {fmt(row['t50'])} | {fmt(row['t90'])} |"
+            )
+    lines += ["", f"Gains in benchmarks/{system}/{bench}.toml:", ""]
+    lines += [
+        adoption(label, entry, adopted, default) for label, entry in report["controllers"].items()
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--system", default="unicycle")
@@ -110,9 +200,20 @@ def main() -> None:
         help="comma-separated labels to (re)tune; the others' entries "
         "are kept from the existing tuning.json",
     )
+    p.add_argument(
+        "--render",
+        action="store_true",
+        help="only rewrite tuning.md from the committed tuning.json and benchmark files",
+    )
     args = p.parse_args()
     cls = get_system(args.system)
     bench = load_benchmark(benchmark_path(cls, args.benchmark))
+    out = args.out / cls.name
+    if args.render:
+        report = json.loads((out / "tuning.json").read_text())
+        (out / "tuning.md").write_text(render(report, bench.controllers, default_benchmark(cls)))
+        print(f"wrote {out / 'tuning.md'}")
+        return
     keep = [k for k in args.keep.split(",") if k]
     if args.starts == "midpoints":
         grid = midpoint_grid(bench.grid.components, keep)
@@ -133,10 +234,10 @@ def main() -> None:
         "time to converge",
         "controllers": {},
     }
-    out = args.out / cls.name
     only = args.only.split(",") if args.only else None
     if only:
         report["controllers"] = json.loads((out / "tuning.json").read_text())["controllers"]
+        report["only_rerun"] = only
     for label, settings in bench.controllers.items():
         if only and label not in only:
             continue
@@ -163,41 +264,10 @@ def main() -> None:
         near = [row for row in rows if row["converged"] >= best_n - 1]
         chosen = min(near, key=lambda row: (row["t50"] is None, row["t50"] or 0.0))
         report["controllers"][label] = {"type": kind, "candidates": rows, "chosen": chosen}
-    n_starts = len(grid.points(system.initial_names))
+    report["n_starts"] = len(grid.points(system.initial_names))
     out.mkdir(parents=True, exist_ok=True)
     (out / "tuning.json").write_text(json.dumps(report, indent=2) + "\n")
-    lines = [
-        f"# Tuning: {cls.name} / {bench.name}",
-        "",
-        (
-            f"`python scripts/tune.py --system {cls.name} --benchmark {bench.name} "
-            f"--samples {args.samples} --seed {args.seed}`: every controller's candidates on "
-            f"the same {args.samples} random starts (seed {args.seed}) in the grid's box, "
-            "disjoint from the reported "
-            if args.starts == "random"
-            else f"`python scripts/tune.py --system {cls.name} --benchmark {bench.name} "
-            f"--starts midpoints --keep {','.join(keep)}`: every controller's candidates on "
-            f"the same {n_starts} starts, the midpoints between the reported lattice's points "
-            f"(the axes {', '.join(keep) or 'none'} kept as reported), disjoint from the "
-            "reported "
-        ),
-        f"lattice; horizon {bench.horizon} s, tolerances {bench.tolerance}. Objective: "
-        f"{report['objective']}. The chosen gains (**bold**) are those of "
-        f"benchmarks/{cls.name}/{bench.name}.toml.",
-        "",
-        "| controller | gains | converged | t50 [s] | t90 [s] |",
-        "|---|---|---|---|---|",
-    ]
-    for label, entry in report["controllers"].items():
-        for row in entry["candidates"]:
-            mark = "**" if row == entry["chosen"] else ""
-            g = ", ".join(f"{k}={v}" for k, v in row["gains"].items())
-            fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
-            lines.append(
-                f"| {label} | {mark}{g}{mark} | {row['converged']}/{row['n']} | "
-                f"{fmt(row['t50'])} | {fmt(row['t90'])} |"
-            )
-    (out / "tuning.md").write_text("\n".join(lines) + "\n")
+    (out / "tuning.md").write_text(render(report, bench.controllers, default_benchmark(cls)))
     print(f"wrote {out / 'tuning.json'} and {out / 'tuning.md'}")
 
 
