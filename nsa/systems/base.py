@@ -218,10 +218,14 @@ class System:
         """The admissible actuator controls (B, nu, 2) of every simulation of `sim` now,
         +-inf where unlimited. By default the model's ctrlrange; a system whose actuators
         must slow down near a joint's stop (so that its range is kept by the commands, not
-        by the stop) narrows it with the state. The rollout limits every command into it."""
+        by the stop) narrows it with the state. The rollout limits every command into it.
+        A Batch whose ctrlrange is swept per simulation (Batch.expand) gives its own."""
         m = self.model
         free = np.array([-np.inf, np.inf])
-        ranges = np.where(m.actuator_ctrllimited[:, None].astype(bool), m.actuator_ctrlrange, free)
+        expanded = getattr(sim, "expanded", None)  # None for one MjData
+        per_sim = None if expanded is None else expanded("actuator_ctrlrange")
+        limited = m.actuator_ctrllimited[:, None].astype(bool)
+        ranges = np.where(limited, m.actuator_ctrlrange if per_sim is None else per_sim, free)
         return np.broadcast_to(ranges, (len(sim.qpos), m.nu, 2))
 
     def scored(self, sim) -> np.ndarray | None:
