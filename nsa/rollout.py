@@ -28,6 +28,7 @@ from nsa.control import BaseController, InputLimits
 from nsa.control.linalg import bmv, left_pinv
 from nsa.gl import import_mujoco
 from nsa.metrics import Tracker
+from nsa.model_params import ModelValues
 from nsa.sensing import Sensing
 from nsa.spec import LIMITING  # how the runner brings a command into the actuators' ranges
 from nsa.systems import Observation, System
@@ -230,6 +231,7 @@ def rollout(
     desc: str | None = None,
     first_point: int = 0,
     observer: Callable[[int, mujoco.batch.Batch, np.ndarray], None] | None = None,
+    model_values: ModelValues | None = None,
 ) -> Rollout:
     """Run `controller` on `system` from every initial condition x0 (B, n or n + setup)
     for `horizon` seconds. Commands beyond the actuators' ranges are scaled down as a whole
@@ -249,6 +251,8 @@ def rollout(
     if given, sees the batch after every step k (k = 0 before the first) and which
     simulations have diverged by then, e.g. to render frames. `first_point`: the global
     index of x0[0] in its sweep, which keys each point's sensor noise (Measurement).
+    `model_values`: per-simulation model parameters (one row per start), written into the
+    Batch with Batch.expand; each lane takes its own starts' rows.
     """
     if not (math.isfinite(horizon) and horizon > 0):
         raise ValueError(f"horizon must be positive and finite, got {horizon}")
@@ -261,6 +265,8 @@ def rollout(
             f"{system.name}: initial conditions need {n} state components, "
             f"or {len(system.initial_names)} with the setup, got {x0.shape[1]}"
         )
+    if model_values is not None and len(model_values.values) != B:
+        raise ValueError(f"model_values has {len(model_values.values)} rows for {B} starts")
     sensing.validate(system.state_names, system.dt)
     steps = max(1, round(horizon / system.dt))
     every = max(
@@ -300,6 +306,7 @@ def rollout(
             bar if i == 0 else None,
             observer,
             first_point + int(part[0]) if len(part) else first_point,
+            None if model_values is None else model_values.take(part),
         )
 
     parts = np.array_split(np.arange(B), lanes)
@@ -352,6 +359,7 @@ def _closed_loop(
     bar,
     observer,
     first_point: int,
+    model_values: ModelValues | None = None,
 ) -> Rollout:
     """One lane of `rollout`: the starts x0 in one Batch, stepped `steps` times, the
     states recorded at the steps `sampled`; `bar`, if given, shows its progress;
@@ -363,11 +371,16 @@ def _closed_loop(
     sample = 0
 
     batch = mujoco.batch.Batch(model, B, nthread=nthread)
+    if model_values is not None:  # before the reset: set_const may move the data
+        model_values.apply(batch)
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     system.set_state(batch, x0)
     batch.forward()
     ctrl, force, velocity = batch.ctrl, batch.actuator_force, batch.actuator_velocity
     force_limit = actuator_ranges(model)[1]
+    per_sim = batch.expanded("actuator_forcerange")  # a swept force limit, if any
+    if per_sim is not None:
+        force_limit = np.where(model.actuator_forcelimited[:, None], per_sim, force_limit)
     ctrlrange = system.control_range(batch)  # (B, nu, 2), renewed with every command
     warnings = batch.warning[:, :, 1].copy()  # zero after the reset: any is a failure
     failures = Failures(B)

@@ -5,6 +5,13 @@ regression), the target, the grid of initial states, the horizon, the tolerances
 error measures, the sensing, and labelled controller settings: `[controllers.LABEL]` with a
 `type` (default: the label itself) and its gains, so that two settings of one controller
 can run side by side; `[parameters]` holds the system's own settings (System.parameters).
+
+Sweeps beyond the initial states: `[model.NAME]` tables sweep MjModel fields per simulation
+(nsa.model_params: `field`, `elements`, `column`, and `scale` or `value`, a number or
+{min, max, num}); they are grid axes after the state's, so every initial state runs under
+every value. A controller gain given as {min, max, num} expands into labelled settings,
+one per value, labelled `LABEL_GAINVALUE` (e.g. `nsa_kN2.1`), each remembering in `sweep`
+what it was swept from; results group by any swept name (`python -m nsa.report DIR --by`).
 Values are in the file units (angles in degrees); the system converts them. A system has
 one benchmark tagged `default`.
 """
@@ -21,6 +28,7 @@ import numpy as np
 from nsa.control import BaseController, controller_class
 from nsa.errors import BenchmarkError, ControllerError, GridError, SpecError
 from nsa.grid import Axis, Grid
+from nsa.model_params import ModelParam, ModelValues, check_values
 from nsa.sensing import Sensing
 from nsa.systems import System
 
@@ -45,6 +53,7 @@ class Benchmark:
     # {"scale": s} to scale every range (e.g. half the wheel-speed limit).
     limits: dict = field(default_factory=dict)
     parameters: dict = field(default_factory=dict)  # the system's [parameters] table
+    model: dict[str, ModelParam] = field(default_factory=dict)  # swept model fields by name
 
     def make_system(self, cls: type[System], model=None) -> System:
         """The system on its model (or `model`), with this benchmark's limits applied."""
@@ -74,7 +83,14 @@ class Benchmark:
         if not (math.isfinite(self.horizon) and self.horizon > 0):
             raise SpecError(f"horizon must be positive and finite, got {self.horizon}")
         system.check_params(self.parameters)
-        self.grid.validate(system.initial_names)
+        clash = sorted(set(self.model) & set(system.initial_names))
+        if clash:
+            raise SpecError(f"model parameters {', '.join(clash)} clash with state components")
+        self.grid.validate(self.grid_names(system))
+        values = self.model_values(system)
+        if values is not None:
+            for j, (name, param) in enumerate(self.model.items()):
+                check_values(name, param, values.values[:, j])
         if set(self.target) != set(system.state_names):
             raise SpecError(f"target must give exactly {', '.join(system.state_names)}")
         if not all(math.isfinite(v) for v in self.target.values()):
@@ -101,9 +117,21 @@ class Benchmark:
     def target_state(self, system: System) -> np.ndarray:
         return system.to_internal([self.target[s] for s in system.state_names])
 
+    def grid_names(self, system: System) -> tuple[str, ...]:
+        """The grid's components in lattice order: the state's, then the model's."""
+        return system.initial_names + tuple(self.model)
+
     def initial_states(self, system: System) -> np.ndarray:
         """Initial conditions (B, n + setup), internal units."""
-        return system.to_internal(self.grid.points(system.initial_names))
+        points = self.grid.points(self.grid_names(system))
+        return system.to_internal(points[:, : len(system.initial_names)])
+
+    def model_values(self, system: System) -> ModelValues | None:
+        """The swept model parameters of every grid point, or None without any."""
+        if not self.model:
+            return None
+        points = self.grid.points(self.grid_names(system))
+        return ModelValues(system.model, self.model, points[:, len(system.initial_names) :])
 
     def tolerances(self, system: System) -> np.ndarray:
         return np.array([self.tolerance[m.name] for m in system.measures])
@@ -118,6 +146,7 @@ class Benchmark:
             gains = dict(settings)
             kind = gains.pop("type", label)
             gains.pop("limiting", None)  # the runner's, see `limiting`
+            gains.pop("sweep", None)  # what a swept setting came from, for the results
             try:
                 cls = controller_class(str(kind))
             except ControllerError as err:
@@ -154,6 +183,7 @@ class Benchmark:
             "sensing": self.sensing.to_json(),
             "limits": self.limits,
             "parameters": self.parameters,
+            "model": {k: v.to_json() for k, v in self.model.items()},
         }
 
     def with_overrides(
@@ -226,6 +256,40 @@ def _component(name: str, value) -> float | Axis:
     raise GridError(f"grid component {name} must be a number or {{min, max, num}}")
 
 
+def _swept_controllers(controllers: dict, source: str) -> dict[str, dict]:
+    """The labelled settings with every gain given as {min, max, num} expanded: one label
+    per combination, `LABEL_GAINVALUE...`, whose `sweep` names its origin and values."""
+    out = {}
+    for label, settings in controllers.items():
+        settings = dict(settings)
+        axes = {k: v for k, v in settings.items() if isinstance(v, dict) and k != "sweep"}
+        if not axes:
+            out[label] = settings
+            continue
+        values = {k: _component(f"controllers.{label}.{k}", v) for k, v in axes.items()}
+        grid = Grid(values)
+        for row in grid.points(tuple(values)):
+            gains = dict(zip(values, (float(v) for v in row)))
+            name = label + "".join(f"_{k}{v:g}" for k, v in gains.items())
+            if name in out or name in controllers:
+                raise SpecError(f"{source}: swept controller label {name!r} is taken")
+            out[name] = {**settings, **gains, "sweep": {"of": label, **gains}}
+    return out
+
+
+def _model(data: dict, source: str) -> tuple[dict[str, ModelParam], dict]:
+    """The [model.NAME] tables: the parameters, and their values as grid components."""
+    table = data.get("model", {})
+    if not isinstance(table, dict):
+        raise SpecError(f"{source}: [model] must hold [model.NAME] tables")
+    params, comps = {}, {}
+    for name, entry in table.items():
+        params[name], raw = ModelParam.from_table(name, entry, source)
+        if raw is not None:  # raw: read as the grid's other components are
+            comps[name] = raw
+    return params, comps
+
+
 def _whole(value, what: str, source: str) -> int | None:
     if value is not None and (not isinstance(value, int) or isinstance(value, bool)):
         raise SpecError(f"{source}: {what} must be a whole number, got {value!r}")
@@ -262,7 +326,9 @@ def benchmark_from_dict(data: dict, source: str) -> Benchmark:
     from the `benchmark` entry of a summary.json (`grid`: components, samples, seed)."""
     try:
         grid = data.get("grid", {})
-        initial = grid.get("components", data.get("initial"))
+        model, model_comps = _model(data, source)
+        # a summary's grid holds the model's components already; a file's [initial] does not
+        initial = grid.get("components", {**data.get("initial", {}), **model_comps})
         samples = _whole(grid.get("samples", data.get("samples")), "samples", source)
         seed = _whole(grid.get("seed", data.get("seed", 0)), "seed", source)
         tags = data.get("tags", [])
@@ -278,10 +344,11 @@ def benchmark_from_dict(data: dict, source: str) -> Benchmark:
             target={k: float(v) for k, v in data["target"].items()},
             grid=Grid({k: _component(k, v) for k, v in initial.items()}, samples, seed),
             tolerance={k: float(v) for k, v in data["tolerance"].items()},
-            controllers={k: dict(v) for k, v in data["controllers"].items()},
+            controllers=_swept_controllers(data["controllers"], source),
             sensing=_sensing(data.get("sensing", {}), source),
             limits=dict(data.get("limits", {})),
             parameters=dict(data.get("parameters", {})),
+            model=model,
         )
     except KeyError as err:
         raise SpecError(f"{source}: missing {err.args[0]!r}") from None

@@ -43,6 +43,9 @@ def run_block(
     bench = benchmark_from_dict(benchmark, f"benchmark {benchmark.get('name')}")
     system = bench.make_system(get_system(system_name), model_file)
     x0 = bench.initial_states(system)[start:stop]
+    model_values = bench.model_values(system)
+    if model_values is not None:  # the block's own points' values, as its starts
+        model_values = model_values.take(np.arange(len(model_values.values))[start:stop])
     if total_points is not None:
         record_mb = block_record_mb(system, bench.horizon, len(x0), total_points, record_mb)
     return rollout(
@@ -59,6 +62,7 @@ def run_block(
         progress=progress,
         desc=f"{system.name}/{label} ({len(x0)} points)",
         first_point=start,
+        model_values=model_values,
     )
 
 
@@ -120,6 +124,8 @@ def summarize_sweep(
         s = summarize(r.records, measures)
         s["type"] = controllers[label].name
         s["gains"] = controllers[label].params()
+        if "sweep" in bench.controllers[label]:  # a setting a gain sweep expanded
+            s["sweep"] = bench.controllers[label]["sweep"]
         s["null_line_distance"] = null_line_distance(system, target, r.records["final_state"])
         if r.error is not None:  # only where it failed: earlier summaries stay as they were
             s["controller_error"] = r.error
