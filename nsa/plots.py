@@ -194,3 +194,20 @@ def state_histories(
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def convergence_against(path: Path, name: str, lines: dict[str, tuple], title: str) -> None:
+    """Convergence rate [%] against a swept value, one line per controller (lines: label ->
+    (values, rates, counts), see nsa.groups)."""
+    fig, ax = plt.subplots(figsize=(6.0, 4.2), dpi=110)
+    for label, (values, rates, _) in lines.items():
+        ax.plot(values, 100 * np.asarray(rates), marker="o", label=label)
+    ax.set_xlabel(name)
+    ax.set_ylabel("converged [%]")
+    ax.set_ylim(-3, 103)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -2,7 +2,8 @@
 
 report.md has a header (date, git commit, CPU, package versions, the hashes of the MJCF and
 of the benchmark file), the per-controller table and the trajectory figures, which are drawn
-anew from points.json and trajectories.npz.
+anew from points.json and trajectories.npz. `--by NAME` groups the results by a swept name
+instead (nsa.groups): the convergence rate per value, and convergence_by_NAME.png.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa import plots, results
+from nsa import groups, plots, results
 from nsa.errors import BenchmarkError
 from nsa.systems import get_system
 
@@ -157,16 +158,34 @@ def write(out: Path) -> Path:
     return path
 
 
+def write_by(out: Path, name: str) -> Path:
+    """Print the convergence rate per value of the swept `name` and draw it against the
+    value, one line per controller: convergence_by_NAME.png; the figure's path."""
+    summary = results.read_summary(out)
+    lines = groups.convergence_by(out, summary, name)
+    print(groups.table(name, lines))
+    path = Path(out) / f"convergence_by_{name}.png"
+    title = f"{summary['system']} / {summary['benchmark']['name']}: convergence by {name}"
+    plots.convergence_against(path, name, lines, title)
+    return path
+
+
+USAGE = "usage: python -m nsa.report DIR [--by NAME] (a folder that nsa.bench wrote)"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    by = None
+    if len(args) == 3 and args[1] == "--by":
+        args, by = args[:1], args[2]
     if len(args) != 1 or args[0].startswith("-"):
-        print("usage: python -m nsa.report DIR (a folder that nsa.bench wrote)", file=sys.stderr)
+        print(USAGE, file=sys.stderr)
         return 2
     out = Path(args[0])
     try:
         if not (out / "summary.json").is_file():
             raise BenchmarkError(f"{out} holds no summary.json: not a folder of nsa.bench")
-        print(write(out))
+        print(write(out) if by is None else write_by(out, by))
     except (BenchmarkError, KeyError, ValueError) as err:
         print(f"nsa.report: error: {err}", file=sys.stderr)
         return 2

@@ -273,7 +273,8 @@ def _swept_controllers(controllers: dict, source: str) -> dict[str, dict]:
             name = label + "".join(f"_{k}{v:g}" for k, v in gains.items())
             if name in out or name in controllers:
                 raise SpecError(f"{source}: swept controller label {name!r} is taken")
-            out[name] = {**settings, **gains, "sweep": {"of": label, **gains}}
+            # the type defaults to the label: the original one, not the expanded one
+            out[name] = {"type": label, **settings, **gains, "sweep": {"of": label, **gains}}
     return out
 
 

@@ -1,0 +1,71 @@
+"""Results grouped by a swept name: the convergence rate per value of one grid axis (a
+component of the initial state, or a `[model.NAME]` parameter), or of one controller gain
+that a gain sweep expanded into labelled settings. `python -m nsa.report DIR --by NAME`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from nsa import results
+from nsa.errors import UsageError
+from nsa.spec import benchmark_from_dict
+from nsa.systems import get_system
+
+
+def swept_names(summary: dict) -> list[str]:
+    """What a sweep's results can group by: swept grid axes, then swept gains."""
+    comps = summary["benchmark"]["grid"]["components"]
+    names = [k for k, v in comps.items() if isinstance(v, dict)]
+    for s in summary["controllers"].values():
+        names += [k for k in s.get("sweep", {}) if k != "of" and k not in names]
+    return names
+
+
+def convergence_by(out: Path, summary: dict, name: str) -> dict[str, tuple]:
+    """{line label: (values, convergence rates, points per value)}: one line per
+    controller for a grid axis, one per swept controller for a gain."""
+    if name not in swept_names(summary):
+        raise UsageError(
+            f"--by {name}: not swept here; swept: {', '.join(swept_names(summary)) or 'nothing'}"
+        )
+    comps = summary["benchmark"]["grid"]["components"]
+    if name in comps:
+        if summary["benchmark"]["grid"]["samples"] is not None:
+            raise UsageError(f"--by {name}: random samples have no values to group by")
+        bench = benchmark_from_dict(summary["benchmark"], "summary.json")
+        system = get_system(summary["system_ref"])()
+        names = bench.grid_names(system)
+        column = bench.grid.points(names)[:, names.index(name)]
+        points = results.read_points(out)["controllers"]
+        lines = {}
+        for label in summary["controllers"]:
+            converged = points[label]["converged"].astype(bool)
+            values = np.unique(column)
+            rates = np.array([converged[column == v].mean() for v in values])
+            counts = np.array([(column == v).sum() for v in values])
+            lines[label] = (values, rates, counts)
+        return lines
+    grouped: dict[str, list] = {}
+    for s in summary["controllers"].values():
+        sweep = s.get("sweep", {})
+        if name in sweep:
+            grouped.setdefault(sweep["of"], []).append(
+                (sweep[name], s["converged_fraction"], s["n"])
+            )
+    return {of: tuple(np.array(col) for col in zip(*sorted(rows))) for of, rows in grouped.items()}
+
+
+def table(name: str, lines: dict[str, tuple]) -> str:
+    """The rates as Markdown: a row per value, a column per line."""
+    values = np.unique(np.concatenate([v for v, _, _ in lines.values()]))
+    out = [f"| {name} | " + " | ".join(lines) + " |", "|---|" + "---|" * len(lines)]
+    for v in values:
+        cells = []
+        for vals, rates, counts in lines.values():
+            hit = np.flatnonzero(vals == v)
+            cells.append("-" if not hit.size else f"{100 * rates[hit[0]]:.1f}% of {counts[hit[0]]}")
+        out.append(f"| {v:g} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
