@@ -47,8 +47,10 @@ CANDIDATES = {
     },
     "tailed_robot": {  # flight.toml: kK = 8, kN = 48
         "ikc": {"kK": [4.0, 8.0, 16.0]},
-        "nsa": {"kN": [24.0, 48.0, 96.0]},
-        "nsa_qp": {"kN": [24.0, 48.0, 96.0]},
+        # and the range slide off and on (0.1: rad/s per unit barrier slope, of the order
+        # of the tail's speed limit where the barrier's slope is ~100, 4 deg from a stop)
+        "nsa": {"kN": [24.0, 48.0, 96.0], "range_gain": [0.0, 0.1]},
+        "nsa_qp": {"kN": [24.0, 48.0, 96.0], "range_gain": [0.0, 0.1]},
         # k J^T e against IKC's kK J^+ e: J's singular values are 0.5 to 0.9 here, so k of
         # kK / sigma^2 = 10 to 32 matches IKC's speed; x0.5 .. x4 around kK
         "jacobian_transpose": {"k": [4.0, 8.0, 16.0, 32.0]},

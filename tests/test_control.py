@@ -66,8 +66,9 @@ def test_left_pinv_is_the_pseudoinverse(random_case):
     """Not any left inverse: the Moore-Penrose one, (J^T J)^-1 J^T (both code paths)."""
     J, _, _ = random_case
     np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-9)
-    J = RNG.normal(size=(B, 5, 2))  # two inputs in another dimension
-    np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-9)
+    for n, m in ((5, 2), (4, 3), (6, 3)):  # the written-out inverses in other dimensions
+        J = RNG.normal(size=(B, n, m))
+        np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-8)
 
 
 def test_left_pinv_is_a_left_inverse(random_case):

@@ -20,12 +20,13 @@ def left_pinv(J: np.ndarray) -> np.ndarray:
 
     Where a J of the batch is rank-deficient, its J+ is NaN: that point's command is then
     not finite, and the rollout marks it failed while the rest of the batch goes on
-    (np.linalg.solve alone would raise for the whole batch). Two inputs, the common case,
-    take the 2 x 2 inverse written out: batched solve and matmul on stacks of tiny
-    matrices cost ten times as much (speed/bench_rollout.py).
+    (np.linalg.solve alone would raise for the whole batch). Two or three inputs, the
+    common cases, take the inverse of J^T J written out (its adjugate over its
+    determinant): batched solve and matmul on stacks of tiny matrices cost several times
+    as much (speed/bench_rollout.py).
     """
-    if J.shape[-1] == 2:
-        return _left_pinv_2(J)
+    if J.shape[-1] in (2, 3):
+        return _left_pinv_adjugate(J)
     JT = np.swapaxes(J, -1, -2)
     G = JT @ J
     try:
@@ -39,19 +40,31 @@ def left_pinv(J: np.ndarray) -> np.ndarray:
         return out
 
 
-def _left_pinv_2(J: np.ndarray) -> np.ndarray:
-    """left_pinv for m = 2: J^T J = [[a, b], [b, d]], its inverse [[d, -b], [-b, a]] / det."""
-    g0, g1 = J[..., 0], J[..., 1]  # the columns, (B, n)
-    a, b, d = bdot(g0, g0), bdot(g0, g1), bdot(g1, g1)
-    det = a * d - b * b
-    # Singular as np.linalg would find it, to rounding: the smaller eigenvalue of J^T J
-    # (det / the larger, which is at most a + d) at or below eps times the larger.
-    singular = ~(det > 2.0 * np.finfo(float).eps * (a + d) ** 2)
+def _left_pinv_adjugate(J: np.ndarray) -> np.ndarray:
+    """left_pinv for m = 2 or 3: (J^T J)^-1 = adj(G) / det(G), G = J^T J from the columns'
+    inner products, then row i of J+ is sum_j (G^-1)_ij g_j."""
+    m = J.shape[-1]
+    g = [J[..., i] for i in range(m)]  # the columns, (B, n)
+    G = [[bdot(g[i], g[j]) for j in range(m)] for i in range(m)]
+    if m == 2:
+        adj = [[G[1][1], -G[0][1]], [-G[0][1], G[0][0]]]
+    else:  # the cofactors of a symmetric 3 x 3
+        (a, b, c), (_, d, e), (_, _, f) = G
+        adj = [
+            [d * f - e * e, c * e - b * f, b * e - c * d],
+            [c * e - b * f, a * f - c * c, b * c - a * e],
+            [b * e - c * d, b * c - a * e, a * d - b * b],
+        ]
+    det = sum(G[0][j] * adj[j][0] for j in range(m))
+    # Singular as np.linalg would find it, to rounding: det = the eigenvalues' product, at
+    # most (smallest) (trace)^(m-1), so a smallest eigenvalue at or below m eps times the
+    # largest (at most the trace) gives det <= m eps trace^m.
+    trace = sum(G[i][i] for i in range(m))
+    singular = ~(det > m * np.finfo(float).eps * trace**m)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv_det = np.where(singular, np.nan, 1.0 / det)[:, None]
-    return (
-        np.stack([(d[:, None] * g0 - b[:, None] * g1), (a[:, None] * g1 - b[:, None] * g0)], 1)
-        * (inv_det[:, :, None])
+    return np.stack(
+        [sum(adj[i][j][:, None] * g[j] for j in range(m)) * inv_det for i in range(m)], axis=1
     )
 
 
