@@ -7,7 +7,9 @@ from nsa.control import IKC, NSA
 from nsa.control.linalg import bdot, bmv, cross, left_pinv, null_direction
 from nsa.control.nsa import (
     MAX_SWITCH_ANGLE,
+    avoidance_direction,
     avoidance_term,
+    cross_table,
     range_projector,
     skew_direction,
     skew_input_form,
@@ -33,17 +35,24 @@ def converged_from(command, x0, horizon=30.0):
     return converged(UNICYCLE, TARGET, simulate(UNICYCLE, command, x0, TARGET, horizon), TOL).mean()
 
 
+# The floating arm's relabelled 7-D cross product (benchmarks/floating_arm/default.toml)
+SLOTS = (0, 1, 3, 6, 2, 5, 4)
 CASES = [(3, "cross"), (7, "cross"), (3, "skew"), (4, "skew"), (5, "skew"), (7, "skew")]
+CASES += [(7, "slots")]
 
 
 @pytest.fixture(params=CASES, ids=[f"{n}-D-{form}" for n, form in CASES])
 def random_case(request):
-    """Random J (B, n, n - 1) and errors: the cross product where it exists, the
-    skew-symmetric form in every dimension (odd m = n - 1 too: n = 4)."""
+    """Random J (B, n, n - 1) and errors: the cross product where it exists (in the
+    state's order and relabelled by cross_slots), the skew-symmetric form in every
+    dimension (odd m = n - 1 too: n = 4)."""
     n, form = request.param
     J = RNG.normal(size=(B, n, n - 1))
     e = RNG.normal(size=(B, n)) * RNG.uniform(0.01, 3.0, size=(B, 1))
-    return J, e, NSA(K=tuple(RNG.uniform(0.5, 2.0, size=n)), kK=0.7, kN=3.0, form=form)
+    K = tuple(RNG.uniform(0.5, 2.0, size=n))
+    if form == "slots":
+        return J, e, NSA(K=K, kK=0.7, kN=3.0, form="cross", cross_slots=SLOTS)
+    return J, e, NSA(K=K, kK=0.7, kN=3.0, form=form)
 
 
 def term_of(nsa, lam, J, t=None):
@@ -51,7 +60,8 @@ def term_of(nsa, lam, J, t=None):
     J_pinv = left_pinv(J)
     t = null_direction(J, J_pinv) if t is None else t
     omega = nsa.skew_form(*J.shape[-2:])
-    return avoidance_term(lam, t, J, J_pinv, nsa.orient_band, nsa.switch_angle, 1.0, omega)
+    table = nsa.table(J.shape[-2])
+    return avoidance_term(lam, t, J, J_pinv, nsa.orient_band, nsa.switch_angle, 1.0, omega, table)
 
 
 def test_null_direction_is_last_left_singular_vector(random_case):
@@ -266,6 +276,39 @@ def test_cross_product_identities(n):
     np.testing.assert_allclose(cross(s * a + r * c, b), s * x + r * cross(c, b), atol=1e-10)
     if n == 3:
         np.testing.assert_allclose(x, np.cross(a, b), atol=1e-12)
+
+
+def test_relabelled_cross_product_keeps_the_identities_and_pairs_other_planes():
+    """cross_table(slots) is a cross product (orthogonal to both factors, the norm
+    identity) that differs from the state-order one: about e_rz (slot 3 here) it pairs
+    rx with ry, where the octonions in the state's order pair rx with the wrist."""
+    a, b = RNG.normal(size=(2, B, 7))
+    x = avoidance_direction(a, b, cross_table(SLOTS))
+    np.testing.assert_allclose(bdot(x, a), 0.0, atol=1e-12)
+    np.testing.assert_allclose(bdot(x, b), 0.0, atol=1e-12)
+    np.testing.assert_allclose(
+        bdot(x, x), bdot(a, a) * bdot(b, b) - bdot(a, b) ** 2, rtol=1e-10, atol=1e-12
+    )
+    e = np.eye(7)[None]
+    rz_x_rx = avoidance_direction(e[:, 2], e[:, 0], cross_table(SLOTS))[0]
+    assert np.abs(rz_x_rx).argmax() == 1 and abs(rz_x_rx[1]) == 1.0  # +-ry
+    assert np.abs(cross(e[:, 2], e[:, 0])[0]).argmax() == 6  # the wrist
+
+
+@pytest.mark.parametrize(
+    "kwargs, n",
+    [
+        (dict(cross_slots=[0, 1, 2, 3, 4, 5, 5]), 7),
+        (dict(cross_slots=[0, 1, 2, 3, 4, 5]), 7),
+        (dict(cross_slots=[0, 1, 2, 3, 4, 5, 7]), 7),
+        (dict(cross_slots="0123456"), 7),
+        (dict(cross_slots=[0, 1, 2, 3, 4, 5, 6], form="skew"), 7),
+        (dict(cross_slots=[0, 1, 2]), 3),
+    ],
+)
+def test_bad_cross_slots_rejected(kwargs, n):
+    with pytest.raises(ValueError, match="cross_slots|distinct indices"):
+        NSA(K=(1.0,) * n, **kwargs).check_dimensions(n, n - 1)
 
 
 def test_no_cross_product_in_other_dimensions():

@@ -47,6 +47,18 @@ def index_pairs(who: str, what: str, value) -> tuple[tuple[int, int], ...]:
     return tuple((int(i), int(j)) for i, j in value)
 
 
+def index_list(who: str, what: str, value) -> tuple[int, ...]:
+    """`value` as a tuple of distinct non-negative integers, or ValueError in one line."""
+    ok = isinstance(value, (list, tuple)) and all(
+        isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in value
+    )
+    if not (ok and value and len(set(value)) == len(value)):
+        raise ValueError(
+            f"{who}: {what} must be a list of distinct indices, e.g. [0, 1, 3], got {value!r}"
+        )
+    return tuple(int(i) for i in value)
+
+
 @dataclass(frozen=True)
 class BaseController:
     """What every controller is: a frozen dataclass of gains with a batched `command`.
@@ -77,6 +89,10 @@ class BaseController:
             if f.metadata.get("check") == "index_pairs":  # optional list of [i, j] pairs
                 if value is not None:
                     object.__setattr__(self, f.name, index_pairs(self.name, f.name, value))
+                continue
+            if f.metadata.get("check") == "index_list":  # optional list of indices
+                if value is not None:
+                    object.__setattr__(self, f.name, index_list(self.name, f.name, value))
                 continue
             values = value if f.name == "K" else [value]
             if f.name == "K" and not isinstance(value, (list, tuple)):

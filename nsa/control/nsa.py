@@ -30,16 +30,46 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from nsa.control.base import Controller
-from nsa.control.linalg import bdot, bmv, cross, largest_column, left_pinv, null_direction
+from nsa.control.linalg import (
+    OCTONION,
+    bdot,
+    bmv,
+    cross,
+    largest_column,
+    left_pinv,
+    null_direction,
+)
 
 # The escape cone must stay narrow: inside it the orientation of t towards lambda, which
 # the design study shows is what converges, is not applied (docs/method.md).
 MAX_SWITCH_ANGLE = 0.1  # rad
 
 
-def avoidance_direction(lam: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """lambda x t (B, n): orthogonal to both, of norm |P lambda| (n = 3 or 7)."""
-    return cross(lam, t)
+def avoidance_direction(lam: np.ndarray, t: np.ndarray, table=None) -> np.ndarray:
+    """lambda x t (B, n): orthogonal to both, of norm |P lambda| (n = 3 or 7); given a
+    table (7, 7, 7), the 7-D cross product with those structure constants."""
+    if table is None:
+        return cross(lam, t)
+    return np.einsum("bi,bj,ijk->bk", lam, t, table)
+
+
+@functools.lru_cache(maxsize=16)
+def cross_table(slots: tuple[int, ...]) -> np.ndarray:
+    """The 7-D cross product with state component i in the octonion slot slots[i]:
+    a x' b = Pi^-1 (Pi a x Pi b), Pi the permutation, so an orthogonal change of basis
+    keeps every defining property (orthogonal to both factors, |a x' b| = |a| |b| sin).
+
+    Unlike the 3-D one, the 7-D cross product depends on the basis: about a null
+    direction t it pairs the other six components in three planes (t x e_i = +-e_j), and
+    NSA's term circles the error in the plane of its own pair. Which state components are
+    paired is thus a choice, per system: the pairs whose Lie bracket moves the state along
+    t with one sign (docs/method.md, "The floating arm")."""
+    if sorted(slots) != list(range(7)):
+        raise ValueError(f"cross_slots must order the 7 slots 0..6, got {list(slots)}")
+    p = np.asarray(slots)
+    table = OCTONION[np.ix_(p, p, p)]
+    table.setflags(write=False)
+    return table
 
 
 FORMS = ("auto", "cross", "skew")
@@ -151,11 +181,13 @@ def avoidance_term(
     switch_angle: float,
     orientation: float = 1.0,
     omega: np.ndarray | None = None,
+    table: np.ndarray | None = None,
 ) -> np.ndarray:
     """gamma w (B, n), the NSA term before J+, for lambda (B, n) and unit null directions t,
     t oriented towards lambda (orientation = 1) or away from it (-1). w is (lambda x t)
     normalised, or, given Omega (m, m), the skew form s S lambda normalised
-    (`skew_direction`; the same in 3-D).
+    (`skew_direction`; the same in 3-D). `table`: the 7-D cross product's structure
+    constants (`cross_table`; default the octonions' in the state's own order).
 
     Where lambda is within `switch_angle` of the null line, |P lambda| <= sin(a) |lambda|
     (so lambda x t, of norm |P lambda|, nearly vanishes and w is ill-defined), w switches
@@ -185,7 +217,7 @@ def avoidance_term(
     safe_norm = np.where(trapped, 1.0, lam_norm)
     orient = orientation * np.clip(along / (orient_band * safe_norm), -1.0, 1.0)
     if omega is None:
-        d, d_norm, flat = avoidance_direction(lam, t), range_norm, trapped
+        d, d_norm, flat = avoidance_direction(lam, t, table), range_norm, trapped
     else:
         d, _ = skew_direction(lam, t, J, omega)
         d_norm = np.linalg.norm(d, axis=-1)
@@ -236,7 +268,9 @@ class NSA(Controller):
     "cross" (lambda x t, n = 3 or 7), "skew" (S lambda, S = J Omega J^T, any n) or "auto"
     (cross where it exists); `skew_pairs`, pairs of input indices, build Omega (default:
     consecutive pairs; an input left out spans ker Omega, so leave out one decoupled from
-    the null direction)."""
+    the null direction). `cross_slots` (7-D cross product only): the octonion slot of each
+    state component, a permutation of 0..6 (default: the state's order), which decides
+    the three planes the term circles in about t (`cross_table`)."""
 
     kN: float = 3.0
     orient_band: float = 0.1
@@ -244,6 +278,7 @@ class NSA(Controller):
     orientation: str = "towards"
     form: str = "auto"
     skew_pairs: tuple | None = field(default=None, metadata={"check": "index_pairs"})
+    cross_slots: tuple | None = field(default=None, metadata={"check": "index_list"})
 
     name = "nsa"
 
@@ -269,10 +304,20 @@ class NSA(Controller):
             )
         if self.form == "cross" and self.skew_pairs is not None:
             raise ValueError(f"{self.name}: skew_pairs apply to form skew or auto, not cross")
+        if self.cross_slots is not None:
+            if self.form == "skew":
+                raise ValueError(f"{self.name}: cross_slots apply to the cross product, not skew")
+            cross_table(self.cross_slots)  # a permutation of the 7 slots, or ValueError
 
     def check_dimensions(self, n: int, m: int) -> None:
         super().check_dimensions(n, m)
         self.skew_form(n, m)
+        if self.cross_slots is not None and n != 7:
+            raise ValueError(f"cross_slots apply to the 7-D cross product; this state is {n}-D")
+
+    def table(self, n: int) -> np.ndarray | None:
+        """The 7-D cross product's structure constants for `cross_slots`, or None."""
+        return cross_table(self.cross_slots) if self.cross_slots is not None and n == 7 else None
 
     def skew_form(self, n: int, m: int) -> np.ndarray | None:
         """Omega (m, m) for the skew form, None for the cross product; ValueError where the
@@ -299,6 +344,7 @@ class NSA(Controller):
             self.switch_angle,
             ORIENTATIONS[self.orientation],
             self.skew_form(*J.shape[-2:]),
+            self.table(J.shape[-2]),
         )
         return lam, J_pinv, self.kK * lam + self.kN * term - f
 
