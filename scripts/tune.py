@@ -57,6 +57,11 @@ CANDIDATES = {
         # Aicardi's k_v is IKC's kK (v = k_v rho near alpha = 0): x0.5 .. x2 of 0.2
         "aicardi": {"k_v": [0.1, 0.2, 0.4], "h": [1.0, 4.0]},
     },
+    "floating_arm": {  # default.toml: kK = 0.1, kN = 0.2
+        "ikc": {"kK": [0.05, 0.1, 0.2]},
+        "nsa": {"kN": [0.1, 0.2, 0.4]},
+        "nsa_qp": {"kN": [0.1, 0.2, 0.4]},
+    },
 }
 
 
