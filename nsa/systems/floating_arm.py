@@ -27,8 +27,8 @@ from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.systems import so3
 from nsa.systems.base import Measure, Observation, System, single
-from nsa.systems.momentum import MomentumLayout, bind_fields, body_rate_jacobian, momentum_map
-from nsa.systems.stops import ServoStops
+from nsa.systems.momentum import FreeAttitude, bind_fields
+from nsa.systems.stops import ServoStops, servo_input_map
 
 mujoco = import_mujoco()
 
@@ -60,41 +60,25 @@ class FloatingArm(System):
     def __init__(self, model=None, params=None):
         super().__init__(model, params)
         m = self.model
-        self.layout = MomentumLayout.of(m, "base")
-        self._cols = self.layout.dofs(m, INPUTS)
-        root = m.joint("root")
-        self._qpos_root, self._dof_root = int(root.qposadr[0]), int(root.dofadr[0])
+        self.attitude = FreeAttitude.of(m, "base", "root", INPUTS)
+        self.layout = self.attitude.layout
+        self._qpos_root = self.attitude.qpos_root
         self._arm_qpos = np.array([int(m.joint(j).qposadr[0]) for j in ARM])
-        self._dof = np.array([int(m.joint(j).dofadr[0]) for j in INPUTS])
         self.arm_range = np.array([m.joint(j).range for j in ARM])  # (4, 2) rad
-        # Each actuator a velocity servo on one joint: u_j -> ctrl_i = gear * u_j.
+        self._map = servo_input_map(m, INPUTS, self.name)  # one velocity servo per joint
         driven = [m.joint(m.actuator_trnid[i, 0]).name for i in range(m.nu)]
-        if sorted(driven) != sorted(INPUTS):
-            raise SpecError(
-                f"{self.name}: the actuators must drive {', '.join(INPUTS)}, one "
-                f"each; they drive {', '.join(driven)}"
-            )
-        self._map = np.zeros((m.nu, len(INPUTS)))
-        self._map[np.arange(m.nu), [INPUTS.index(j) for j in driven]] = m.actuator_gear[:, 0]
         arm_actuators = [i for i in range(m.nu) if driven[i] in ARM]
         self.stops = ServoStops.of(m, arm_actuators)
 
     # --- the control state -------------------------------------------------------------
     def observe(self, sim) -> Observation:
-        quat = sim.qpos[:, self._qpos_root + 3 : self._qpos_root + 7]
-        phi = so3.quat_to_rotvec(quat)
+        phi, J_att, f_att = self.attitude.observe(sim)  # the base's rows, (B, 3, 6), (B, 3)
         B = len(phi)
-        A_w, A_s = momentum_map(sim, self.layout)
-        Jb = body_rate_jacobian(A_w, A_s, self._cols)  # (B, 3, 6) body frame
-        qvel = sim.qvel
-        w = qvel[:, self._dof_root + 3 : self._dof_root + 6]  # body frame (free joint)
-        drift = w - np.einsum("bij,bj->bi", Jb, qvel[:, self._dof])
-        Jri = so3.right_jacobian_inv(phi)
         J = np.zeros((B, 7, 6))
-        J[:, :3] = Jri @ Jb
-        J[:, 3:, :4] = np.eye(4)
+        J[:, :3] = J_att
+        J[:, 3:, :4] = np.eye(4)  # the arm's rows: its joints' own rates
         f = np.zeros((B, 7))
-        f[:, :3] = np.einsum("bij,bj->bi", Jri, drift)
+        f[:, :3] = f_att
         x = np.concatenate([phi, sim.qpos[:, self._arm_qpos]], axis=1)
         return Observation(x, J, f)
 

@@ -48,6 +48,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from nsa.systems import so3
+
 FIELDS = ("cdof", "cinert")
 
 
@@ -166,3 +168,43 @@ def body_rate_jacobian(
     if cols is not None:
         A_s = A_s[:, :, cols]
     return -np.linalg.solve(A_w, A_s)
+
+
+@dataclass(frozen=True)
+class FreeAttitude:
+    """A free-floating robot's attitude, steered by its joints through angular momentum: the
+    root's rotation vector phi, and phidot = J qdot + f with J = J_r^-1(phi) J_b (J_b =
+    -A_w^-1 A_s over the steering joints, body frame) and f = J_r^-1(phi) (w - J_b qdot),
+    the body rate the joints do not make (momentum carried, other joints' motion). What the
+    tailed robot and the floating arm share."""
+
+    layout: MomentumLayout
+    cols: np.ndarray  # the steering joints' columns of A_s
+    dofs: np.ndarray  # their qvel addresses
+    qpos_root: int  # the free joint's qpos and qvel addresses
+    dof_root: int
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, base: str, root: str, joints) -> FreeAttitude:
+        """For body `base` on free joint `root`, steered by the named 1-dof `joints`."""
+        layout = MomentumLayout.of(model, base)
+        free = model.joint(root)
+        return cls(
+            layout,
+            layout.dofs(model, joints),
+            np.array([int(model.joint(j).dofadr[0]) for j in joints]),
+            int(free.qposadr[0]),
+            int(free.dofadr[0]),
+        )
+
+    def observe(self, sim) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(phi (B, 3), J (B, 3, k), f (B, 3)) at the batch's current position stage."""
+        quat = sim.qpos[:, self.qpos_root + 3 : self.qpos_root + 7]
+        phi = so3.quat_to_rotvec(quat)
+        A_w, A_s = momentum_map(sim, self.layout)
+        Jb = body_rate_jacobian(A_w, A_s, self.cols)  # body frame
+        qvel = sim.qvel
+        w = qvel[:, self.dof_root + 3 : self.dof_root + 6]  # body frame (MuJoCo's free joint)
+        drift = w - np.einsum("bij,bj->bi", Jb, qvel[:, self.dofs])
+        Jri = so3.right_jacobian_inv(phi)
+        return phi, Jri @ Jb, np.einsum("bij,bj->bi", Jri, drift)

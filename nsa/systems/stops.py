@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 
 mujoco = import_mujoco()
@@ -34,6 +35,21 @@ def barrier_slope(z: np.ndarray) -> np.ndarray:
     a = np.minimum(np.abs(z), BARRIER_CAP)
     d = np.maximum(a - RANGE_MARGIN, 0.0)
     return np.sign(z) * (2.0 * d * (1.0 - a) + d * d) / (1.0 - a) ** 2
+
+
+def servo_input_map(model: mujoco.MjModel, joints, who: str) -> np.ndarray:
+    """The (nu, m) map from the inputs, the rates of the named `joints` in order, to the
+    controls of velocity servos, one on each joint: ctrl_i = gear_i u_j. SpecError (one
+    line, naming the system `who`) unless the actuators are exactly those servos."""
+    driven = [model.joint(model.actuator_trnid[i, 0]).name for i in range(model.nu)]
+    if sorted(driven) != sorted(joints):
+        raise SpecError(
+            f"{who}: the actuators must drive {', '.join(joints)}, one each; they drive "
+            f"{', '.join(driven)}"
+        )
+    out = np.zeros((model.nu, len(joints)))
+    out[np.arange(model.nu), [list(joints).index(j) for j in driven]] = model.actuator_gear[:, 0]
+    return out
 
 
 @dataclass(frozen=True)

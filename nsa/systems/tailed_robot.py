@@ -37,13 +37,8 @@ from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.systems import so3
 from nsa.systems.base import Measure, Observation, System, single
-from nsa.systems.momentum import (
-    MomentumLayout,
-    bind_fields,
-    body_rate_jacobian,
-    momentum_map,
-)
-from nsa.systems.stops import ServoStops
+from nsa.systems.momentum import FreeAttitude, bind_fields
+from nsa.systems.stops import ServoStops, servo_input_map
 
 mujoco = import_mujoco()
 
@@ -76,29 +71,18 @@ class TailedRobot(System):
     def __init__(self, model=None, params=None):
         super().__init__(model, params)
         m = self.model
-        self.layout = MomentumLayout.of(m, "body")
-        self._tail_cols = self.layout.dofs(m, TAIL)
-        root = m.joint("root")
-        self._qpos_root, self._dof_root = int(root.qposadr[0]), int(root.dofadr[0])
+        self.attitude = FreeAttitude.of(m, "body", "root", TAIL)
+        self.layout = self.attitude.layout
+        self._qpos_root, self._dof_root = self.attitude.qpos_root, self.attitude.dof_root
         self._tail_qpos = np.array([int(m.joint(j).qposadr[0]) for j in TAIL])
-        self._tail_dof = np.array([int(m.joint(j).dofadr[0]) for j in TAIL])
         self._leg_qpos = int(m.joint("leg").qposadr[0])
         self.tail_range = np.array([m.joint(j).range for j in TAIL])  # (2, 2) rad
         self.leg_range = m.joint("leg").range.copy()
-        # Each actuator must be a tail servo, one per joint: u_j -> ctrl_i = u_j / gear.
-        driven = [m.joint(m.actuator_trnid[i, 0]).name for i in range(m.nu)]
-        if sorted(driven) != sorted(TAIL):
-            raise SpecError(
-                f"{self.name}: the actuators must drive {', '.join(TAIL)}, one "
-                f"each; they drive {', '.join(driven)}"
-            )
-        self._act_joint = np.array([TAIL.index(j) for j in driven])  # actuator -> tail index
-        gear = m.actuator_gear[:, 0]
-        self._map = np.zeros((m.nu, len(TAIL)))
-        self._map[np.arange(m.nu), self._act_joint] = gear  # velocity servo: gear * qdot
+        self._map = servo_input_map(m, TAIL, self.name)  # one tail servo per joint
         # The tail's ranges kept by slowing its servos near the stops (nsa.systems.stops).
         self.stops = ServoStops.of(m, range(m.nu))
         self.stop_time = self.stops.stop_time
+        self._to_inputs = (self._map != 0).astype(float)  # (nu, m): servo i's joint is input j
         # The foot's sole, in the body frame with the leg extended, and the leg's axis.
         leg = m.body("leg")
         foot = m.geom("foot")
@@ -108,15 +92,7 @@ class TailedRobot(System):
 
     # --- the control state -------------------------------------------------------------
     def observe(self, sim) -> Observation:
-        quat = sim.qpos[:, self._qpos_root + 3 : self._qpos_root + 7]
-        x = so3.quat_to_rotvec(quat)
-        A_w, A_s = momentum_map(sim, self.layout)
-        Jb = body_rate_jacobian(A_w, A_s, self._tail_cols)  # (B, 3, 2) body frame
-        qvel = sim.qvel
-        w = qvel[:, self._dof_root + 3 : self._dof_root + 6]  # body frame (MuJoCo's free joint)
-        drift = w - np.einsum("bij,bj->bi", Jb, qvel[:, self._tail_dof])
-        Jri = so3.right_jacobian_inv(x)
-        return Observation(x, Jri @ Jb, np.einsum("bij,bj->bi", Jri, drift))
+        return Observation(*self.attitude.observe(sim))
 
     def error(self, target: np.ndarray, x: np.ndarray) -> np.ndarray:
         """e = log(R(x)^T R(target)), a rotation vector: |e| is the angle to the target.
@@ -133,10 +109,8 @@ class TailedRobot(System):
         return self.stops.narrow(ranges, sim.qpos)
 
     def range_barrier(self, sim) -> np.ndarray:
-        """The tail's range barrier in the inputs: input j is joint TAIL[j]'s rate."""
-        grad = np.zeros((len(sim.qpos), len(TAIL)))
-        grad[:, self._act_joint] = self.stops.barrier(sim.qpos)
-        return grad
+        """The tail's range barrier in the inputs (input j is joint TAIL[j]'s rate)."""
+        return self.stops.barrier(sim.qpos) @ self._to_inputs
 
     def at_stop(self, sim) -> np.ndarray:
         """A tail joint at or past a stop: where MuJoCo's limit constraint engages."""
