@@ -28,7 +28,7 @@ from nsa.gl import import_mujoco
 from nsa.systems import so3
 from nsa.systems.base import Measure, Observation, System, single
 from nsa.systems.momentum import FreeAttitude, bind_fields
-from nsa.systems.stops import ServoStops, servo_input_map
+from nsa.systems.stops import KeepsRanges, ServoStops, servo_input_map
 
 mujoco = import_mujoco()
 
@@ -37,7 +37,7 @@ WHEELS = ("wheel_x", "wheel_y")
 INPUTS = ARM + WHEELS
 
 
-class FloatingArm(System):
+class FloatingArm(KeepsRanges, System):
     name = "floating_arm"
     model_file = "floating_arm.xml"
     state_names = ("rx", "ry", "rz", *ARM)
@@ -93,14 +93,6 @@ class FloatingArm(System):
     @property
     def input_map(self) -> np.ndarray:
         return self._map
-
-    # --- the commands keep the arm's range ----------------------------------------------
-    def control_range(self, sim) -> np.ndarray:
-        ranges = np.array(super().control_range(sim))  # a copy: the model's ctrlrange
-        return self.stops.narrow(ranges, sim.qpos)
-
-    def at_stop(self, sim) -> np.ndarray:
-        return self.stops.at_stop(sim.qpos)
 
     # --- initial conditions -------------------------------------------------------------
     def set_state(self, sim, x0: np.ndarray) -> None:

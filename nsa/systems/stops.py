@@ -102,3 +102,24 @@ class ServoStops:
         """(B,) bool: a joint at or past a stop, where MuJoCo's limit constraint engages."""
         q = qpos[:, self.qpos]
         return ((q <= self.range[:, 0]) | (q >= self.range[:, 1])).any(axis=1)
+
+
+class KeepsRanges:
+    """The System methods of a robot whose velocity servos keep their joints' ranges by
+    their commands: mix in before System and set `self.stops` (a ServoStops). The servos'
+    ranges narrow near the stops (control_range), a joint at a stop is counted (at_stop),
+    and the range barrier reaches the controllers in the inputs (range_barrier)."""
+
+    stops: ServoStops
+
+    def control_range(self, sim) -> np.ndarray:
+        ranges = np.array(super().control_range(sim))  # a copy: the model's ctrlrange
+        return self.stops.narrow(ranges, sim.qpos)
+
+    def at_stop(self, sim) -> np.ndarray:
+        return self.stops.at_stop(sim.qpos)
+
+    def range_barrier(self, sim) -> np.ndarray:
+        """dW/du (B, m): each servo's joint slope on the input that drives it."""
+        drives = (self.input_map[self.stops.actuators] != 0).astype(float)  # (k, m)
+        return self.stops.barrier(sim.qpos) @ drives

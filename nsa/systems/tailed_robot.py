@@ -38,7 +38,7 @@ from nsa.gl import import_mujoco
 from nsa.systems import so3
 from nsa.systems.base import Measure, Observation, System, single
 from nsa.systems.momentum import FreeAttitude, bind_fields
-from nsa.systems.stops import ServoStops, servo_input_map
+from nsa.systems.stops import KeepsRanges, ServoStops, servo_input_map
 
 mujoco = import_mujoco()
 
@@ -48,7 +48,7 @@ TAIL = ("tail_pitch", "tail_yaw")
 LANDING_DROP = 0.01  # m
 
 
-class TailedRobot(System):
+class TailedRobot(KeepsRanges, System):
     name = "tailed_robot"
     model_file = "tailed_robot.xml"
     state_names = ("rx", "ry", "rz")
@@ -82,7 +82,6 @@ class TailedRobot(System):
         # The tail's ranges kept by slowing its servos near the stops (nsa.systems.stops).
         self.stops = ServoStops.of(m, range(m.nu))
         self.stop_time = self.stops.stop_time
-        self._to_inputs = (self._map != 0).astype(float)  # (nu, m): servo i's joint is input j
         # The foot's sole, in the body frame with the leg extended, and the leg's axis.
         leg = m.body("leg")
         foot = m.geom("foot")
@@ -102,19 +101,6 @@ class TailedRobot(System):
     @property
     def input_map(self) -> np.ndarray:
         return self._map
-
-    # --- the commands keep the tail's range ---------------------------------------------
-    def control_range(self, sim) -> np.ndarray:
-        ranges = np.array(super().control_range(sim))  # a copy: the model's ctrlrange
-        return self.stops.narrow(ranges, sim.qpos)
-
-    def range_barrier(self, sim) -> np.ndarray:
-        """The tail's range barrier in the inputs (input j is joint TAIL[j]'s rate)."""
-        return self.stops.barrier(sim.qpos) @ self._to_inputs
-
-    def at_stop(self, sim) -> np.ndarray:
-        """A tail joint at or past a stop: where MuJoCo's limit constraint engages."""
-        return self.stops.at_stop(sim.qpos)
 
     def scored(self, sim) -> np.ndarray:
         """Touchdown: a contact (the robot's geoms touch only the floor) while falling."""
