@@ -172,3 +172,22 @@ def test_a_rendering_failure_keeps_the_sweep(tmp_path):
     assert proc.returncode == 3
     assert "Traceback" not in proc.stderr and "results kept" in proc.stderr
     assert (tmp_path / "summary.json").exists() and (tmp_path / "points.json").exists()
+
+
+@pytest.mark.parametrize("system", sorted(__import__("nsa.systems").systems.SYSTEMS))
+def test_every_system_renders(system, tmp_path):
+    """Each registered system renders through EGL with its own camera: 0.2 s at 10 fps of
+    its default benchmark's default start, every frame drawn (not blank)."""
+    from nsa import video
+    from nsa.spec import default_benchmark
+    from nsa.systems import get_system
+
+    label = list(default_benchmark(get_system(system)).controllers)[-1]  # NSA or NSA-QP
+    out = tmp_path / f"{system}.mp4"
+    proc = run(
+        "-m", "nsa.render", system, "--controller", label, "--horizon", "0.2", "--fps", "10",
+        "--width", "48", "--height", "32", "--out", str(out),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    frames = video.read(out)
+    assert len(frames) == 3 and all(f.std() > 5 for f in frames), "a frame is blank"
