@@ -30,17 +30,18 @@ from nsa.systems import Unicycle, get_system
 class Variant(NSA):
     """NSA with the orientation of t or the magnitude gamma chosen otherwise.
 
-    orientation: "lambda" (ours, t^T lambda >= 0), "fixed" (det [J | t] > 0, blind to
-    lambda), "opposite" (t^T lambda <= 0). gamma: "norm" (ours, |lambda|) or "constant" (1).
+    t_rule: "lambda" (ours, t^T lambda >= 0), "fixed" (det [J | t] > 0, blind to lambda),
+    "opposite" (t^T lambda <= 0). gamma: "norm" (ours, |lambda|) or "constant" (1). (Its own
+    field: NSA's `orientation` takes only the two orientations relative to lambda.)
     """
 
-    orientation: str = "lambda"
+    t_rule: str = "lambda"
     gamma: str = "norm"
 
     def command(self, e, J, f, limits=None):
         lam, J_pinv = self.lam(e), left_pinv(J)
         t = null_direction(J, J_pinv)
-        if self.orientation == "fixed":
+        if self.t_rule == "fixed":
             t = t * np.sign(np.einsum("bi,bi->b", t, np.cross(J[:, :, 0], J[:, :, 1])))[:, None]
             c = np.cross(lam, t)
             term = (
@@ -50,7 +51,7 @@ class Variant(NSA):
             )
         else:
             term = avoidance_term(lam, t, J, J_pinv, self.orient_band, self.switch_angle)
-            if self.orientation == "opposite":
+            if self.t_rule == "opposite":
                 term = -term
         if self.gamma == "constant":
             term = term / np.maximum(np.linalg.norm(lam, axis=-1, keepdims=True), 1e-300)
@@ -81,8 +82,8 @@ def variants(base: NSA) -> dict[str, Variant]:
         "sign only: delta = 1e-9 (gamma jumps where t.lambda = 0)": replace(ours, orient_band=1e-9),
         "delta = 0.3": replace(ours, orient_band=0.3),
         "delta = 1": replace(ours, orient_band=1.0),
-        "t fixed by J: det [J | t] > 0": replace(ours, orientation="fixed"),
-        "t away from lambda": replace(ours, orientation="opposite"),
+        "t fixed by J: det [J | t] > 0": replace(ours, t_rule="fixed"),
+        "t away from lambda": replace(ours, t_rule="opposite"),
         "constant gamma = 1": replace(ours, gamma="constant"),
         "ours, faster gains: kK = 0.5, kN = 3": replace(ours, kK=0.5, kN=3.0),
         "sign only, faster gains": replace(ours, kK=0.5, kN=3.0, orient_band=1e-9),
