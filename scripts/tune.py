@@ -61,6 +61,10 @@ CANDIDATES = {
         # Aicardi's k_v is IKC's kK (v = k_v rho near alpha = 0): x0.5 .. x2 of 0.2
         "aicardi": {"k_v": [0.1, 0.2, 0.4], "h": [1.0, 4.0]},
     },
+    "underwater_heave": {  # default.toml: kK = 0.2, kN = 1.2, as the vehicle's
+        "ikc": {"kK": [0.1, 0.2, 0.4]},
+        "nsa": {"kN": [0.6, 1.2, 2.4]},
+    },
     "floating_arm": {  # default.toml: kK = 0.1, kN = 0.2
         "ikc": {"kK": [0.05, 0.1, 0.2]},
         "nsa": {"kN": [0.1, 0.2, 0.4]},
