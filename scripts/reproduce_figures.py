@@ -241,10 +241,10 @@ def time_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
 def convergence_figure(sweep: Sweep, out: Path) -> Path:
     """The grid of initial states coloured by time to converge, one panel per controller."""
     names = sweep.system.initial_names
-    swept = [
+    swept = [  # the swept state components (a swept model parameter is no axis here)
         names.index(k)
         for k, v in sweep.summary["grid"]["components"].items()
-        if isinstance(v, dict)
+        if isinstance(v, dict) and k in names
     ]
     axes = (swept + [i for i in range(len(names)) if i not in swept])[:2]
     horizon = sweep.summary["benchmark"]["horizon"]
