@@ -15,8 +15,10 @@ environment's control step). Delay and noise are left to the agent. An episode s
   admissible range narrows with the state gives it as the observation `control_range`, and
   `env.task.controls(obs, u)` makes the controls of an input u the runner's way.
 - observation: `state` x (file units are not used here: radians), `error` e = x_d (-) x,
-  `jacobian` J, `drift` f, `input_map` G and `input_offset` c (controls = G u + c), and
-  `measures`, the benchmark's error measures in their units.
+  `jacobian` J, `drift` f, `input_map` G and `input_offset` c (controls = G u + c),
+  `control_range`, `range_gradient` (the gradient in u of the system's joint-range
+  barrier, System.range_barrier; zeros where it has none) and `measures`, the
+  benchmark's error measures in their units.
 - reward: 1 where every measure is within its tolerance; outside, the product over measures
   of dm_control's `rewards.tolerance(measure, bounds=(0, tol), margin=MARGIN * tol)`, a
   Gaussian that falls to 0.1 at MARGIN tolerances beyond the bound.
@@ -152,6 +154,7 @@ class Stabilize(control.Task):
             "input_map": (nu, m),
             "input_offset": (nu,),
             "control_range": (nu, 2),
+            "range_gradient": (m,),
             "measures": (k,),
         }
         return collections.OrderedDict(
@@ -167,6 +170,7 @@ class Stabilize(control.Task):
         obs = self.system.observe(sim)
         e = self.system.error(self.target, obs.x)
         G, c = self.system.actuator_map(sim)
+        barrier = self.system.range_barrier(sim)  # None: no joint range to keep
         values = {
             "state": obs.x,
             "error": e,
@@ -175,6 +179,7 @@ class Stabilize(control.Task):
             "input_map": G,
             "input_offset": c,
             "control_range": self.system.control_range(sim),
+            "range_gradient": np.zeros((1, G.shape[-1])) if barrier is None else barrier,
             "measures": self.system.measure(e),
         }
         return collections.OrderedDict(

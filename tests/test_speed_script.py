@@ -14,18 +14,21 @@ VARIANTS = {
     "batch_per_step_all",
     "closed_loop_1",
     "closed_loop_all",
+    "closed_loop_all_one_batch",
     "mj_step_1",
     "naive_1",
 }
 RATIOS = {
     "closed_loop_over_bare_batch_1",
     "closed_loop_over_bare_batch_all",
+    "one_batch_over_bare_batch_all",
     "closed_loop_over_batch_per_step_1",
     "closed_loop_over_batch_per_step_all",
     "closed_loop_1_over_mj_step",
     "bare_batch_1_over_mj_step",
     "threads_speedup_bare_batch",
     "threads_speedup_closed_loop",
+    "threads_speedup_one_batch",
     "naive_over_closed_loop_1",
 }
 KEYS = {

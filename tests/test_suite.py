@@ -44,7 +44,11 @@ def env_trajectory(env, controller, limiting):
             o["jacobian"][None],
             o["drift"][None],
             InputLimits(
-                o["input_map"][None], o["input_offset"][None], ranges[..., 0], ranges[..., 1]
+                o["input_map"][None],
+                o["input_offset"][None],
+                ranges[..., 0],
+                ranges[..., 1],
+                o["range_gradient"][None],
             ),
         )
         u = u[0] if isinstance(u, tuple) else u
