@@ -85,14 +85,9 @@ class Tracker:
         rest = self.horizon_steps - k
         if rest <= 0:
             return
-        outside = (measured >= self.tolerance).any(axis=-1) | ~np.isfinite(measured).all(axis=-1)
-        self.last_outside[outside] = self.horizon_steps
-        if self.horizon_steps >= self.window_start:
-            np.maximum(
-                self.neighbourhood,
-                np.where(np.isfinite(measured), measured, np.inf),
-                out=self.neighbourhood,
-            )
+        # The same measures at every later step: observing them at the last one records all
+        # that the steps in between would (the last step outside, the window's maximum).
+        self.observe(self.horizon_steps, measured)
         self.active_steps += rest if active is None else rest * active
         self.steps += rest
 
