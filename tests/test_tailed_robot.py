@@ -35,6 +35,22 @@ def flight_starts(robot, rows):
     return robot.to_internal(x)
 
 
+def flight_records(robot, controller, x0) -> dict:
+    """The per-point records of `controller` from x0 under the flight benchmark's target,
+    horizon and tolerances."""
+    bench = load_benchmark(benchmark_path(robot, "flight"))
+    return rollout(
+        robot,
+        controller,
+        x0,
+        bench.target_state(robot),
+        bench.horizon,
+        bench.tolerances(robot),
+        nthread=1,
+        progress=False,
+    ).records
+
+
 def placed(robot, x0):
     batch = mujoco.batch.Batch(robot.model, len(x0), nthread=1)
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
@@ -292,21 +308,13 @@ def test_in_flight_nsa_levels_the_body_only_with_t_oriented_away(robot):
     to it. A pure 60 deg roll with the tail straight back, a 60 deg yaw with the tail at
     (45, -45) deg, and a start of the flight grid: away converges from all three within the
     benchmark's 1.5 s, towards from none."""
-    bench = load_benchmark(benchmark_path(robot, "flight"))
     x0 = flight_starts(robot, [[60, 0, 0, 0, 0], [0, 0, 60, 45, -45], [24, 14, -1, -30, 0]])
-    done = {}
-    for orientation in ("towards", "away"):
-        nsa = NSA(K=(1.0, 1.0, 1.0), kK=8.0, kN=48.0, orientation=orientation)
-        done[orientation] = rollout(
-            robot,
-            nsa,
-            x0,
-            bench.target_state(robot),
-            bench.horizon,
-            bench.tolerances(robot),
-            nthread=1,
-            progress=False,
-        ).records["converged"]
+    done = {
+        orientation: flight_records(
+            robot, NSA(K=(1.0, 1.0, 1.0), kK=8.0, kN=48.0, orientation=orientation), x0
+        )["converged"]
+        for orientation in ("towards", "away")
+    }
     assert done["away"].all() and not done["towards"].any()
 
 
@@ -329,20 +337,14 @@ def test_range_slide_frees_a_tail_held_at_its_stop(robot):
     """A start whose direct descent runs the tail into its pitch stop with 24 deg of error
     left (lambda in range(J): no null-space trap): NSA's slide along V's level set, away
     from the stop, reaches the target within the flight's 1.5 s; without it NSA does not."""
-    bench = load_benchmark(benchmark_path(robot, "flight"))
     x0 = flight_starts(robot, [[36.7, 12.3, 20.3, 44.8, 18.4]])
-    done = {}
-    for gain in (0.0, 0.1):
-        nsa = NSA(K=(1.0, 1.0, 1.0), kK=8.0, kN=48.0, orientation="away", range_gain=gain)
-        done[gain] = rollout(
+    done = {
+        gain: flight_records(
             robot,
-            nsa,
+            NSA(K=(1.0, 1.0, 1.0), kK=8.0, kN=48.0, orientation="away", range_gain=gain),
             x0,
-            bench.target_state(robot),
-            bench.horizon,
-            bench.tolerances(robot),
-            nthread=1,
-            progress=False,
-        ).records
+        )
+        for gain in (0.0, 0.1)
+    }
     assert done[0.1]["converged"].all() and not done[0.0]["converged"].any()
     assert (done[0.1]["at_stop"] == 0).all()
