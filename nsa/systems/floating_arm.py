@@ -66,8 +66,8 @@ class FloatingArm(KeepsRanges, System):
         self._arm_qpos = np.array([int(m.joint(j).qposadr[0]) for j in ARM])
         self.arm_range = np.array([m.joint(j).range for j in ARM])  # (4, 2) rad
         self._map = servo_input_map(m, INPUTS, self.name)  # one velocity servo per joint
-        driven = [m.joint(m.actuator_trnid[i, 0]).name for i in range(m.nu)]
-        arm_actuators = [i for i in range(m.nu) if driven[i] in ARM]
+        # The arm's servos: those whose input is an arm joint's rate (INPUTS = ARM + WHEELS).
+        arm_actuators = np.flatnonzero(self._map[:, : len(ARM)].any(axis=1))
         self.stops = ServoStops.of(m, arm_actuators)
 
     # --- the control state -------------------------------------------------------------
