@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from nsa.control.linalg import row_any
+
 FINAL_WINDOW = 0.25  # the last quarter of the horizon: where Delta is measured
 
 
@@ -44,7 +46,7 @@ class Tracker:
 
     def observe(self, k: int, measured: np.ndarray) -> None:
         """The error measures (B, M) of the state after k steps."""
-        outside = (measured >= self.tolerance).any(axis=-1) | ~np.isfinite(measured).all(axis=-1)
+        outside = row_any((measured >= self.tolerance) | ~np.isfinite(measured))
         self.last_outside[outside] = k
         if k >= self.window_start:
             np.maximum(

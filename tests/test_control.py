@@ -4,7 +4,22 @@ import numpy as np
 import pytest
 
 from nsa.control import IKC, NSA, InputLimits
-from nsa.control.linalg import bdot, bmv, cross, left_pinv, null_direction
+from nsa.control.linalg import (
+    bdot,
+    bmv,
+    cofactor_vector,
+    cross,
+    det_with,
+    inv3,
+    left_pinv,
+    null_direction,
+    pinv_mv,
+    row_all,
+    row_any,
+    row_min,
+    row_norm,
+    row_sum,
+)
 from nsa.control.nsa import (
     MAX_SWITCH_ANGLE,
     avoidance_direction,
@@ -65,11 +80,62 @@ def term_of(nsa, lam, J, t=None):
     return avoidance_term(lam, t, J, J_pinv, nsa.orient_band, nsa.switch_angle, 1.0, omega, table)
 
 
+@pytest.mark.parametrize("k", range(1, 11))
+@pytest.mark.parametrize("lead", [(), (5,), (300,), (40, 3)])
+def test_row_reductions_are_numpys_to_the_bit(lead, k):
+    """The column-by-column reductions give numpy's results exactly, non-finite values and
+    signed zeros included: they replace numpy's in the closed loop, whose results must not
+    move."""
+    a = RNG.normal(size=(*lead, k)) * np.exp(RNG.normal(size=(*lead, k)) * 4)
+    a.flat[::7] = 0.0
+    a.flat[1::11] = -0.0
+    a.flat[2::13] = np.nan
+    a.flat[3::17] = np.inf
+    a.flat[4::19] = -np.inf
+    mask = a > 0.3
+
+    def same(ours, numpys):
+        assert ours.shape == numpys.shape
+        assert np.array_equal(ours, numpys, equal_nan=True)
+        assert np.array_equal(np.signbit(ours), np.signbit(numpys))
+
+    with np.errstate(invalid="ignore"):  # inf - inf
+        same(row_sum(a), a.sum(axis=-1))
+        same(row_min(a), a.min(axis=-1))
+        same(row_norm(a), np.linalg.norm(a, axis=-1))
+    same(row_any(mask), mask.any(axis=-1))
+    same(row_all(mask), mask.all(axis=-1))
+
+
 def test_null_direction_is_last_left_singular_vector(random_case):
     J, _, _ = random_case
     t = null_direction(J, left_pinv(J))
     U = np.linalg.svd(J)[0]
     np.testing.assert_allclose(np.abs(np.einsum("bi,bi->b", t, U[:, :, -1])), 1.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("n", range(2, 8))
+def test_cofactor_vector_gives_the_determinant_and_the_null_line(n):
+    """det [J | t] = t . c for any t, and c is orthogonal to J's columns (written out up
+    to 4-D, through minors beyond); in 3-D it is the cross product of the columns."""
+    J, t = RNG.normal(size=(B, n, n - 1)), RNG.normal(size=(B, n))
+    det = np.linalg.det(np.concatenate([J, t[:, :, None]], axis=2))
+    np.testing.assert_allclose(det_with(J, t), det, rtol=1e-9, atol=1e-9)
+    c = cofactor_vector(J)
+    np.testing.assert_allclose(np.einsum("bij,bi->bj", J, c), 0.0, atol=1e-9)
+    if n == 3:
+        np.testing.assert_array_equal(c, cross(J[..., 0], J[..., 1]))
+
+
+def test_inv3_is_the_inverse_and_nan_where_singular():
+    A = RNG.normal(size=(B, 3, 3)) * np.exp(RNG.normal(size=(B, 1, 1)))
+    A[3] = np.outer([1.0, 2.0, 3.0], [0.5, -1.0, 2.0])  # rank one
+    A[5, 2] = A[5, 0] - 2 * A[5, 1]  # rank two
+    out = inv3(A)
+    singular = np.zeros(B, dtype=bool)
+    singular[[3, 5]] = True
+    assert np.isnan(out[singular]).all() and np.isfinite(out[~singular]).all()
+    np.testing.assert_allclose(out[~singular], np.linalg.inv(A[~singular]), rtol=1e-7, atol=1e-9)
 
 
 def test_left_pinv_is_the_pseudoinverse(random_case):
@@ -79,6 +145,27 @@ def test_left_pinv_is_the_pseudoinverse(random_case):
     for n, m in ((5, 2), (4, 3), (6, 3)):  # the written-out inverses in other dimensions
         J = RNG.normal(size=(B, n, m))
         np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-8)
+
+
+def test_pinv_mv_applies_the_pseudoinverse(random_case):
+    """J+ x without forming J+ (two and three inputs) is J+ x, in every dimension."""
+    J, e, _ = random_case
+    np.testing.assert_allclose(pinv_mv(J, e), bmv(np.linalg.pinv(J), e), atol=1e-9)
+    for n, m in ((3, 2), (5, 2), (4, 3), (6, 3)):
+        J, x = RNG.normal(size=(B, n, m)), RNG.normal(size=(B, n))
+        np.testing.assert_allclose(pinv_mv(J, x), bmv(np.linalg.pinv(J), x), atol=1e-8)
+
+
+@pytest.mark.parametrize("n, m", [(3, 2), (4, 3), (7, 6)])
+def test_a_rank_deficient_J_gives_nan_for_its_own_point_only(n, m):
+    J, x = RNG.normal(size=(6, n, m)), RNG.normal(size=(6, n))
+    J[2, :, 1] = 0.0  # rank m - 1: J^T J is singular
+    J[4, :, 0] = J[4, :, 1] + 1e-3 * RNG.normal(size=n)  # nearly dependent, full rank
+    for out in (left_pinv(J), pinv_mv(J, x)):
+        assert np.isnan(out[2]).all()
+        keep = [0, 1, 3, 4, 5]
+        assert np.isfinite(out[keep]).all()
+    np.testing.assert_allclose(left_pinv(J)[4], np.linalg.pinv(J[4]), rtol=1e-6)
 
 
 def test_left_pinv_is_a_left_inverse(random_case):

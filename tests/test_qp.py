@@ -5,7 +5,7 @@ import pytest
 from test_qp_solve import clarabel
 
 from nsa.control import NSA, NSAQP, InputLimits
-from nsa.control.linalg import bdot, bmv
+from nsa.control.linalg import bdot, bmv, left_pinv
 from nsa.control.qp import limit_rows
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
@@ -50,7 +50,8 @@ def test_the_batched_solution_is_clarabels():
     f = RNG.normal(size=e.shape) * 0.05
     qp = NSAQP(**GAINS)
     u, events = qp.command(e, J, f, lim)
-    lam, J_pinv, r = qp.target_rate(e, J, f)
+    lam, r = qp.target_rate(e, J, f)
+    J_pinv = left_pinv(J)
     A, b = limit_rows(lim)
     for i in np.flatnonzero(~events["qp_fallback"])[:25]:
         # min |J u - r|^2 + eps s |u - u*|^2, written out without the implementation's H, g

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from nsa.control.base import Controller
-from nsa.control.linalg import bmv, left_pinv
+from nsa.control.linalg import pinv_mv
 
 
 @dataclass(frozen=True)
@@ -22,4 +22,4 @@ class IKC(Controller):
     name = "ikc"
 
     def command(self, e, J, f, limits=None):
-        return bmv(left_pinv(J), self.kK * self.lam(e) - f)
+        return pinv_mv(J, self.kK * self.lam(e) - f)

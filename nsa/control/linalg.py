@@ -2,7 +2,49 @@
 
 from __future__ import annotations
 
+from functools import reduce
+
 import numpy as np
+
+# Reductions over a short last axis, written out column by column. numpy runs a reduction
+# along a short contiguous axis through a slow inner loop: on (2000, 3), a.sum(-1),
+# norm(axis=-1) and mask.any(-1) cost 30-40 us against 3-6 us for the column operations,
+# and the closed loop makes dozens of them per step. Below 8 terms numpy's own sum adds in
+# sequence, as these do, so every result is bit-identical to numpy's (tests/test_control.py).
+SHORT_AXIS = 8
+
+
+def _columns(ufunc, a: np.ndarray) -> np.ndarray:
+    """ufunc.reduce(a, axis=-1), column by column on a short last axis."""
+    k = a.shape[-1]
+    if not 1 < k < SHORT_AXIS:  # one term: numpy's sum turns -0.0 into 0.0
+        return ufunc.reduce(a, axis=-1)
+    return reduce(ufunc, (a[..., j] for j in range(k)))
+
+
+def row_sum(a: np.ndarray) -> np.ndarray:
+    """a.sum(axis=-1)."""
+    return _columns(np.add, a)
+
+
+def row_min(a: np.ndarray) -> np.ndarray:
+    """a.min(axis=-1), NaN propagated as numpy's."""
+    return _columns(np.minimum, a)
+
+
+def row_any(mask: np.ndarray) -> np.ndarray:
+    """mask.any(axis=-1)."""
+    return _columns(np.logical_or, mask)
+
+
+def row_all(mask: np.ndarray) -> np.ndarray:
+    """mask.all(axis=-1)."""
+    return _columns(np.logical_and, mask)
+
+
+def row_norm(a: np.ndarray) -> np.ndarray:
+    """np.linalg.norm(a, axis=-1), the Euclidean norm of each row."""
+    return np.sqrt(row_sum(a * a))
 
 
 def bmv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -21,12 +63,18 @@ def left_pinv(J: np.ndarray) -> np.ndarray:
     Where a J of the batch is rank-deficient, its J+ is NaN: that point's command is then
     not finite, and the rollout marks it failed while the rest of the batch goes on
     (np.linalg.solve alone would raise for the whole batch). Two or three inputs, the
-    common cases, take the inverse of J^T J written out (its adjugate over its
-    determinant): batched solve and matmul on stacks of tiny matrices cost several times
-    as much (speed/bench_rollout.py).
+    common cases, take the inverse of J^T J written out (_gram_inverse): batched solve and
+    matmul on stacks of tiny matrices cost several times as much (speed/bench_rollout.py).
     """
-    if J.shape[-1] in (2, 3):
-        return _left_pinv_adjugate(J)
+    n, m = J.shape[-2:]
+    if m in (2, 3):
+        col, adj, inv_det = _gram_inverse(J)
+        out = np.empty(J.shape[:-2] + (m, n))
+        for k in range(m):
+            w = [adj[k][j] * inv_det for j in range(m)]  # row k of (J^T J)^-1
+            for i in range(n):
+                out[..., k, i] = _dot(w, [col[j][i] for j in range(m)])
+        return out
     JT = np.swapaxes(J, -1, -2)
     G = JT @ J
     try:
@@ -40,12 +88,35 @@ def left_pinv(J: np.ndarray) -> np.ndarray:
         return out
 
 
-def _left_pinv_adjugate(J: np.ndarray) -> np.ndarray:
-    """left_pinv for m = 2 or 3: (J^T J)^-1 = adj(G) / det(G), G = J^T J from the columns'
-    inner products, then row i of J+ is sum_j (G^-1)_ij g_j."""
+def pinv_mv(J: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """J+ x (B, m) for x (B, n): the least-squares input of J u = x, NaN where J is
+    rank-deficient (as left_pinv). For two or three inputs without forming J+: (J^T J)^-1
+    applied to the m inner products J^T x."""
     m = J.shape[-1]
-    g = [J[..., i] for i in range(m)]  # the columns, (B, n)
-    G = [[bdot(g[i], g[j]) for j in range(m)] for i in range(m)]
+    if m not in (2, 3):
+        return bmv(left_pinv(J), x)
+    col, adj, inv_det = _gram_inverse(J)
+    xs = [x[..., i] for i in range(x.shape[-1])]
+    v = [_dot(c, xs) for c in col]  # J^T x
+    return np.stack([_dot(adj[k], v) * inv_det for k in range(m)], axis=-1)
+
+
+def _dot(a: list[np.ndarray], b: list[np.ndarray]) -> np.ndarray:
+    """sum_i a_i b_i of two lists of (B,) entries."""
+    return reduce(np.add, [p * q for p, q in zip(a, b)])
+
+
+def _gram_inverse(J: np.ndarray) -> tuple[list, list, np.ndarray]:
+    """J's columns as lists of their (B,) entries, and (J^T J)^-1 = adj(G) / det(G) for
+    m = 2 or 3 as the adjugate (lists of (B,) entries) and 1 / det (B,), NaN where G is
+    singular. Entry by entry: arithmetic on (B,) arrays costs a fraction of batched
+    products of (B, n, m) stacks."""
+    n, m = J.shape[-2:]
+    col = [[J[..., i, j] for i in range(n)] for j in range(m)]
+    G = [[None] * m for _ in range(m)]
+    for i in range(m):
+        for j in range(i, m):
+            G[i][j] = G[j][i] = _dot(col[i], col[j])
     if m == 2:
         adj = [[G[1][1], -G[0][1]], [-G[0][1], G[0][0]]]
     else:  # the cofactors of a symmetric 3 x 3
@@ -55,35 +126,105 @@ def _left_pinv_adjugate(J: np.ndarray) -> np.ndarray:
             [c * e - b * f, a * f - c * c, b * c - a * e],
             [b * e - c * d, b * c - a * e, a * d - b * b],
         ]
-    det = sum(G[0][j] * adj[j][0] for j in range(m))
+    det = _dot(G[0], [adj[j][0] for j in range(m)])
     # Singular as np.linalg would find it, to rounding: det = the eigenvalues' product, at
     # most (smallest) (trace)^(m-1), so a smallest eigenvalue at or below m eps times the
     # largest (at most the trace) gives det <= m eps trace^m.
-    trace = sum(G[i][i] for i in range(m))
+    trace = reduce(np.add, [G[i][i] for i in range(m)])
     singular = ~(det > m * np.finfo(float).eps * trace**m)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv_det = np.where(singular, np.nan, 1.0 / det)[:, None]
-    return np.stack(
-        [sum(adj[i][j][:, None] * g[j] for j in range(m)) * inv_det for i in range(m)], axis=1
+        inv_det = np.where(singular, np.nan, 1.0 / det)
+    return col, adj, inv_det
+
+
+def inv3(A: np.ndarray) -> np.ndarray:
+    """The inverse of each 3 x 3 A (B, 3, 3), as its adjugate over its determinant entry by
+    entry (np.linalg.solve and inv on stacks of 3 x 3 cost ten times as much); NaN where
+    A is singular to rounding: |det| at most 3 eps times the product of the rows' norms,
+    det's bound (Hadamard's)."""
+    a = [[A[..., i, j] for j in range(3)] for i in range(3)]
+    # cof[i][j]: the cofactor of entry (i, j)
+    cof = [
+        [
+            a[(i + 1) % 3][(j + 1) % 3] * a[(i + 2) % 3][(j + 2) % 3]
+            - a[(i + 1) % 3][(j + 2) % 3] * a[(i + 2) % 3][(j + 1) % 3]
+            for j in range(3)
+        ]
+        for i in range(3)
+    ]
+    det = _dot(a[0], cof[0])
+    bound = reduce(np.multiply, [row_norm(A[..., i, :]) for i in range(3)])
+    singular = ~(np.abs(det) > 3 * np.finfo(float).eps * bound)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_det = np.where(singular, np.nan, 1.0 / det)
+    out = np.empty(A.shape)
+    for i in range(3):
+        for j in range(3):
+            out[..., i, j] = cof[j][i] * inv_det  # the adjugate is the cofactors' transpose
+    return out
+
+
+def _det(a: list[list[np.ndarray]]) -> np.ndarray:
+    """The determinant of a k x k matrix (k <= 3) given as lists of (B,) entries."""
+    k = len(a)
+    if k == 1:
+        return a[0][0]
+    if k == 2:
+        return a[0][0] * a[1][1] - a[0][1] * a[1][0]
+    return (
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+        - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+        + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
     )
 
 
-def null_direction(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
+# Up to this many states the cofactors are written out (minors of at most 3 x 3).
+COFACTOR_STATES = 4
+
+
+def cofactor_vector(J: np.ndarray) -> np.ndarray:
+    """c (B, n) with det [J | t] = t . c for every t: the cofactors of the last column of
+    [J | t], c_i = (-1)^(i + n - 1) det(J without row i), for J (B, n, n - 1). It is
+    orthogonal to J's columns (the generalised cross product of them; in 3-D c = g1 x g2),
+    so it spans the null space of J+, and |c| = sqrt(det J^T J) is zero only where J is
+    rank-deficient."""
+    n = J.shape[-2]
+    if J.shape[-1] != n - 1:
+        raise ValueError(f"J+ must have a one-dimensional null space; J is {n}x{J.shape[-1]}")
+    rows = list(range(n))
+    if n <= COFACTOR_STATES:
+        a = [[J[..., i, j] for j in range(n - 1)] for i in range(n)]
+        minors = [_det([a[r] for r in rows if r != i]) for i in rows]
+    else:
+        minors = [np.linalg.det(J[..., [r for r in rows if r != i], :]) for i in rows]
+    return np.stack([m if (i + n - 1) % 2 == 0 else -m for i, m in enumerate(minors)], axis=-1)
+
+
+def det_with(J: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """det [J | t] (B,), J (B, n, n - 1) and t (B, n), by the cofactors of t's column."""
+    if J.shape[-2] <= COFACTOR_STATES:
+        return bdot(t, cofactor_vector(J))
+    return np.linalg.det(np.concatenate([J, t[..., None]], axis=-1))
+
+
+def null_direction(J: np.ndarray, J_pinv: np.ndarray | None = None) -> np.ndarray:
     """Unit t (B, n) spanning the null space of J+ (= the left null space of J).
 
-    J has rank n - 1, so I - J J+ = t t^T. t is that projector's largest column,
-    normalised: the last left-singular vector of J up to sign, without an SVD per step.
-    In 3-D it is the cross product of J's two columns, normalised, which costs less.
-    The sign is arbitrary here; the controllers are built so that it does not matter.
+    Up to COFACTOR_STATES states it is the cofactor vector, normalised (the cross product
+    of J's columns in 3-D): a few products per entry. Beyond, J has rank n - 1, so
+    I - J J+ = t t^T, and t is that projector's largest column, normalised: the last
+    left-singular vector of J up to sign, without an SVD per step. `J_pinv`: J's
+    left_pinv where the caller has it (computed here where needed). The sign is arbitrary
+    here; the controllers are built so that it does not matter. NaN where J is singular.
     """
     n = J.shape[-2]
     if J.shape[-1] != n - 1:
         raise ValueError(f"J+ must have a one-dimensional null space; J is {n}x{J.shape[-1]}")
-    if n == 3:
+    if n <= COFACTOR_STATES:
+        c = cofactor_vector(J)
         with np.errstate(divide="ignore", invalid="ignore"):  # NaN for a singular J
-            t = cross(J[..., 0], J[..., 1])
-            return t / np.linalg.norm(t, axis=-1, keepdims=True)
-    return largest_column(np.eye(n) - J @ J_pinv)
+            return c / row_norm(c)[..., None]
+    return largest_column(np.eye(n) - J @ (left_pinv(J) if J_pinv is None else J_pinv))
 
 
 def largest_column(P: np.ndarray) -> np.ndarray:
@@ -91,7 +232,7 @@ def largest_column(P: np.ndarray) -> np.ndarray:
     part of its range, picked from P alone (no SVD factor, so no arbitrary sign)."""
     col = np.argmax(np.einsum("bij,bij->bj", P, P), axis=-1)
     p = np.take_along_axis(P, col[:, None, None], axis=-1)[..., 0]
-    return p / np.linalg.norm(p, axis=-1, keepdims=True)
+    return p / row_norm(p)[..., None]
 
 
 def _octonion_table() -> np.ndarray:

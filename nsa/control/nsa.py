@@ -35,9 +35,12 @@ from nsa.control.linalg import (
     bdot,
     bmv,
     cross,
+    det_with,
     largest_column,
     left_pinv,
     null_direction,
+    pinv_mv,
+    row_norm,
 )
 
 # The escape cone must stay narrow: inside it the orientation of t towards lambda, which
@@ -134,7 +137,7 @@ def skew_direction(lam, t, J, omega) -> tuple[np.ndarray, np.ndarray]:
     does, so that the orientation factor keeps the command independent of t's sign.
     """
     v = np.einsum("bji,bj->bi", J, lam)  # J^T lambda
-    s = np.sign(np.linalg.det(np.concatenate([J, t[:, :, None]], axis=2)))
+    s = np.sign(det_with(J, t))
     return bmv(J, v @ omega.T) * s[:, None], v
 
 
@@ -154,9 +157,9 @@ def escape_direction(P: np.ndarray, lam_range: np.ndarray, Q: np.ndarray | None 
         # q = Q P lambda; where it is rounding only (P lambda all along the unpaired
         # inputs), its direction is noise, outside range(Q): none is removed there
         q = np.einsum("bij,bj->bi", Q, lam_range)
-        keep = np.linalg.norm(q, axis=-1) > 1e-12 * np.linalg.norm(lam_range, axis=-1)
+        keep = row_norm(q) > 1e-12 * row_norm(lam_range)
         lam_range = np.where(keep[:, None], q, 0.0)
-    norm = np.linalg.norm(lam_range, axis=-1, keepdims=True)
+    norm = row_norm(lam_range)[:, None]
     p = np.divide(lam_range, norm, out=np.zeros_like(lam_range), where=norm > 0)
     return largest_column((P if Q is None else Q) - p[:, :, None] * p[:, None, :])
 
@@ -187,7 +190,9 @@ def avoidance_term(
     t oriented towards lambda (orientation = 1) or away from it (-1). w is (lambda x t)
     normalised, or, given Omega (m, m), the skew form s S lambda normalised
     (`skew_direction`; the same in 3-D). `table`: the 7-D cross product's structure
-    constants (`cross_table`; default the octonions' in the state's own order).
+    constants (`cross_table`; default the octonions' in the state's own order). `J_pinv`:
+    J's left_pinv where the caller has it; None computes it where it is needed, for the
+    trapped points only.
 
     Where lambda is within `switch_angle` of the null line, |P lambda| <= sin(a) |lambda|
     (so lambda x t, of norm |P lambda|, nearly vanishes and w is ill-defined), w switches
@@ -205,8 +210,8 @@ def avoidance_term(
     """
     along = bdot(t, lam)
     lam_range = lam - along[:, None] * t  # P lambda, since I - P = t t^T
-    range_norm = np.linalg.norm(lam_range, axis=-1)
-    lam_norm = np.linalg.norm(lam, axis=-1)
+    range_norm = row_norm(lam_range)
+    lam_norm = row_norm(lam)
     paired = omega is not None and not np.abs(omega).sum(axis=0).all()  # ker Omega
     if paired:  # the part of lambda in range(S), and with its null part
         pair_norm = paired_norm(J, lam, omega)
@@ -220,13 +225,14 @@ def avoidance_term(
         d, d_norm, flat = avoidance_direction(lam, t, table), range_norm, trapped
     else:
         d, _ = skew_direction(lam, t, J, omega)
-        d_norm = np.linalg.norm(d, axis=-1)
+        d_norm = row_norm(d)
         scale = np.einsum("bij,bij->b", J, J) * lam_norm
         flat = trapped | (d_norm <= SKEW_FLAT * scale)  # rounding: no direction
     w = d * (np.where(flat, 0.0, orient) / np.where(flat, 1.0, d_norm))[:, None]
     w = lam_norm[:, None] * w
     if trapped.any():
-        P = (J @ J_pinv)[trapped]
+        Jt = J[trapped]
+        P = Jt @ (left_pinv(Jt) if J_pinv is None else J_pinv[trapped])
         Q = range_projector(J[trapped], omega) if paired else None
         esc = escape_direction(P, lam_range[trapped], Q)
         w[trapped] = reach[trapped, None] * esc  # at the goal, or no null part: zero
@@ -246,8 +252,7 @@ def paired_norm(J: np.ndarray, lam: np.ndarray, omega: np.ndarray) -> np.ndarray
     per point instead of an n x n projector: this runs every control step)."""
     Jp = J[:, :, np.flatnonzero(np.abs(omega).sum(axis=0))]
     v = np.einsum("bji,bj->bi", Jp, lam)
-    G = np.einsum("bji,bjk->bik", Jp, Jp)
-    return np.sqrt(np.maximum(bdot(v, np.linalg.solve(G, v[:, :, None])[..., 0]), 0.0))
+    return np.sqrt(np.maximum(bdot(v, pinv_mv(Jp, lam)), 0.0))  # (J_p^T J_p)^-1 v = J_p+ lam
 
 
 def range_slide(J: np.ndarray, lam: np.ndarray, grad_W: np.ndarray) -> np.ndarray:
@@ -349,28 +354,27 @@ class NSA(Controller):
         return _omega(self.skew_pairs, m)
 
     def target_rate(self, e, J, f):
-        """lambda, J+ and r = kK lambda + kN gamma w - f, the state rate NSA asks J u to
+        """lambda and r = kK lambda + kN gamma w - f, the state rate NSA asks J u to
         make: NSA commands J+ r; NSA-QP tracks r through J under the limits."""
         lam = self.lam(e)
-        J_pinv = left_pinv(J)
         term = avoidance_term(
             lam,
-            null_direction(J, J_pinv),
+            null_direction(J),
             J,
-            J_pinv,
+            None,
             self.orient_band,
             self.switch_angle,
             ORIENTATIONS[self.orientation],
             self.skew_form(*J.shape[-2:]),
             self.table(J.shape[-2]),
         )
-        return lam, J_pinv, self.kK * lam + self.kN * term - f
+        return lam, self.kK * lam + self.kN * term - f
 
     def unconstrained(self, e, J, f, limits=None):
         """lambda and NSA's input J+ r, plus, with `range_gain` and a system whose inputs
         move joints with ranges to keep (InputLimits.range_gradient), the range slide."""
-        lam, J_pinv, r = self.target_rate(e, J, f)
-        u = bmv(J_pinv, r)
+        lam, r = self.target_rate(e, J, f)
+        u = pinv_mv(J, r)
         grad = None if limits is None or not self.range_gain else limits.range_gradient
         if grad is not None:
             u = u + range_slide(J, lam, self.range_gain * np.asarray(grad))

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nsa.control.base import BaseController
-from nsa.control.linalg import bmv, left_pinv
+from nsa.control.linalg import pinv_mv
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
@@ -54,7 +54,7 @@ def polar_error(e: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
 
 def drift_feedforward(J: np.ndarray, f: np.ndarray) -> np.ndarray:
     """J^+ f (B, m): the input whose effect cancels the drift f (B, n) in J's range."""
-    return bmv(left_pinv(J), f) if f.any() else np.zeros((len(J), J.shape[-1]))
+    return pinv_mv(J, f) if f.any() else np.zeros((len(J), J.shape[-1]))
 
 
 def _check_unicycle(name: str, n: int, m: int) -> None:

@@ -17,6 +17,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from nsa.control.linalg import row_norm
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.resources import data_dir
@@ -38,7 +39,7 @@ class Measure:
     scale: float = 1.0
 
     def of(self, e: np.ndarray) -> np.ndarray:
-        return self.scale * np.linalg.norm(e[..., list(self.components)], axis=-1)
+        return self.scale * row_norm(e[..., list(self.components)])
 
 
 class Observation(NamedTuple):

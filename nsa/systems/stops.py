@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nsa.control.linalg import row_any
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 
@@ -101,7 +102,7 @@ class ServoStops:
     def at_stop(self, qpos: np.ndarray) -> np.ndarray:
         """(B,) bool: a joint at or past a stop, where MuJoCo's limit constraint engages."""
         q = qpos[:, self.qpos]
-        return ((q <= self.range[:, 0]) | (q >= self.range[:, 1])).any(axis=1)
+        return row_any((q <= self.range[:, 0]) | (q >= self.range[:, 1]))
 
 
 class KeepsRanges:
