@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from nsa.control.linalg import bmv, inv3
 from nsa.systems import so3
 
 FIELDS = ("cdof", "cinert")
@@ -59,36 +60,41 @@ def bind_fields(batch) -> None:
         batch.bind(name)
 
 
-def _spatial_inertia(cinert: np.ndarray) -> np.ndarray:
-    """The rows of the 6 x 6 spatial inertia that give angular momentum: (..., 3, 6).
-
-    From MuJoCo's 10-number form [Ixx Iyy Izz Ixy Ixz Iyz, cx cy cz, m] (c = m d):
-    [I_rot, skew(c)], so that the angular part of I v is I_rot w + c x v (mju_mulInertVec).
-    """
-    i = cinert
-    zero = np.zeros_like(i[..., 0])
-    rows = [
-        [i[..., 0], i[..., 3], i[..., 4], zero, -i[..., 8], i[..., 7]],
-        [i[..., 3], i[..., 1], i[..., 5], i[..., 8], zero, -i[..., 6]],
-        [i[..., 4], i[..., 5], i[..., 2], -i[..., 7], i[..., 6], zero],
-    ]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+def _angular_part(inert: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """The angular momentum (3, ...) of spatial inertias `inert` (10, ...), MuJoCo's form
+    [Ixx Iyy Izz Ixy Ixz Iyz, cx cy cz, m] (c = m d), moving with spatial velocities
+    `axis` (6, ...) [w; v]: I_rot w + c x v (mju_mulInertVec). Components first, each a
+    contiguous run over the batch: this entry-by-entry arithmetic then costs a fraction of
+    batched 3 x 6 products of small stacks."""
+    i = inert
+    w0, w1, w2, v0, v1, v2 = axis
+    return np.stack(
+        [
+            i[0] * w0 + i[3] * w1 + i[4] * w2 + (i[7] * v2 - i[8] * v1),
+            i[3] * w0 + i[1] * w1 + i[5] * w2 + (i[8] * v0 - i[6] * v2),
+            i[4] * w0 + i[5] * w1 + i[2] * w2 + (i[6] * v1 - i[7] * v0),
+        ]
+    )
 
 
 @dataclass(frozen=True)
 class MomentumLayout:
     """Which bodies and dofs make up one robot (a kinematic tree) of a model.
 
-    root: the tree's root body, on a free joint. free: the free joint's 6 dofs (linear, then
-    angular). shape: every other dof of the tree, in dof order. moves: (nbody_tree, nv) mask,
-    True where the dof moves the body (the dof belongs to the body or to an ancestor).
+    root: the tree's root body, on a free joint. bodies: the tree's bodies, parents
+    before children (MuJoCo's order). parent: each body's parent as a position in
+    `bodies` (-1 for the root). free: the free joint's 6 dofs (linear, then angular).
+    shape: every other dof of the tree, in dof order. tree_dofs: all the tree's dofs, in
+    dof order, and dof_body: each one's body as a position in `bodies`.
     """
 
     root: int
     bodies: np.ndarray
+    parent: np.ndarray
     free: np.ndarray
     shape: np.ndarray
-    moves: np.ndarray
+    tree_dofs: np.ndarray
+    dof_body: np.ndarray
 
     @classmethod
     def of(cls, model: mujoco.MjModel, root: str | int) -> MomentumLayout:
@@ -102,13 +108,12 @@ class MomentumLayout:
         dofs = np.flatnonzero(model.body_rootid[model.dof_bodyid] == root_id)
         free = np.arange(model.jnt_dofadr[jnt], model.jnt_dofadr[jnt] + 6)
         shape = np.setdiff1d(dofs, free)
-        # A dof moves a body when the dof's body is the body itself or one of its ancestors.
-        moves = np.zeros((len(bodies), model.nv), dtype=bool)
-        for k, b in enumerate(bodies):
-            while b != 0:
-                moves[k, model.dof_bodyid == b] = True
-                b = model.body_parentid[b]
-        return cls(root_id, bodies, free, shape, moves)
+        where = {int(b): k for k, b in enumerate(bodies)}
+        parent = np.array([where.get(int(model.body_parentid[b]), -1) for b in bodies])
+        if parent[0] != -1 or (parent[1:] >= np.arange(1, len(bodies))).any():
+            raise ValueError(f"the bodies of {root!r} are not ordered parents first")
+        dof_body = np.array([where[int(model.dof_bodyid[d])] for d in dofs])
+        return cls(root_id, bodies, parent, free, shape, dofs, dof_body)
 
     def dofs(self, model: mujoco.MjModel, joints) -> np.ndarray:
         """The dof indices of the named (1-dof) joints, as positions in `shape`."""
@@ -118,16 +123,26 @@ class MomentumLayout:
 
 
 def angular_momentum_matrix(
-    layout: MomentumLayout, cdof: np.ndarray, cinert: np.ndarray
+    layout: MomentumLayout, cdof: np.ndarray, cinert: np.ndarray, dofs: np.ndarray | None = None
 ) -> np.ndarray:
     """A (B, 3, nv): angular momentum about the tree's COM, world axes, per unit qvel.
 
     cdof (B, nv, 6) and cinert (B, nbody, 10) as MuJoCo computes them at the position stage.
+    `dofs`: the columns to fill, of the tree's (default all of them); the others are zero.
+    A dof moves its body and the body's descendants, so its column is the momentum of
+    their summed (composite) inertia moving along the dof's axis: every cinert of the
+    tree is about the same point, the tree's COM, so the inertias add as they are.
     """
-    inert = _spatial_inertia(cinert[:, layout.bodies])  # (B, nb, 3, 6)
-    # Sum the inertias of the bodies each dof moves, then apply them to the dof's axis.
-    per_dof = np.einsum("bkij,kv->bvij", inert, layout.moves.astype(cinert.dtype))  # (B, nv, 3, 6)
-    return np.einsum("bvij,bvj->biv", per_dof, cdof)
+    dofs = layout.tree_dofs if dofs is None else np.asarray(dofs)
+    # components first, (10, nb, B): every entry below is a contiguous run over the batch
+    composite = cinert[:, layout.bodies].transpose(2, 1, 0).copy()
+    for k in range(len(layout.bodies) - 1, 0, -1):  # children first: each into its parent
+        composite[:, layout.parent[k]] += composite[:, k]
+    body = layout.dof_body[np.searchsorted(layout.tree_dofs, dofs)]
+    axis = cdof[:, dofs].transpose(2, 1, 0).copy()  # (6, k, B)
+    A = np.zeros((len(cdof), 3, cdof.shape[1]))
+    A[:, :, dofs] = _angular_part(composite[:, body], axis).transpose(2, 0, 1)
+    return A
 
 
 def momentum_map(batch, layout: MomentumLayout) -> tuple[np.ndarray, np.ndarray]:
@@ -143,7 +158,8 @@ def momentum_map(batch, layout: MomentumLayout) -> tuple[np.ndarray, np.ndarray]
             "cinert is empty: bind the fields (bind_fields) and run the position stage "
             "(batch.forward(stage=mjSTAGE_POS) or batch.step(stage=mjSTAGE_POS)) first"
         )
-    A = angular_momentum_matrix(layout, cdof, cinert)
+    # the free joint's linear columns are zero about the COM (module docstring): skipped
+    A = angular_momentum_matrix(layout, cdof, cinert, np.r_[layout.free[3:], layout.shape])
     return A[:, :, layout.free[3:]], A[:, :, layout.shape]
 
 
@@ -157,7 +173,7 @@ def body_rate(
     rhs = -np.einsum("bij,bj->bi", A_s, qdot_s)
     if L0 is not None:
         rhs = rhs + L0
-    return np.linalg.solve(A_w, rhs[..., None])[..., 0]
+    return bmv(inv3(A_w), rhs)
 
 
 def body_rate_jacobian(
@@ -167,7 +183,7 @@ def body_rate_jacobian(
     the chosen shape dofs (e.g. the tail's two, `MomentumLayout.dofs`) at zero momentum."""
     if cols is not None:
         A_s = A_s[:, :, cols]
-    return -np.linalg.solve(A_w, A_s)
+    return -(inv3(A_w) @ A_s)
 
 
 @dataclass(frozen=True)
