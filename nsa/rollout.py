@@ -25,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from nsa.control import BaseController, InputLimits
-from nsa.control.linalg import bmv, left_pinv
+from nsa.control.linalg import bmv, pinv_mv, row_all, row_any, row_min, row_sum
 from nsa.gl import import_mujoco
 from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
@@ -87,9 +87,9 @@ def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray,
         last = np.where(ctrl > 0, hi / ctrl, np.where(ctrl < 0, lo / ctrl, np.inf))
         first = np.where(ctrl > 0, lo / ctrl, np.where(ctrl < 0, hi / ctrl, -np.inf))
     reachable = (last > 0) & (first <= 1)
-    scale = np.minimum(1.0, np.where(reachable, last, np.inf).min(axis=-1))
+    scale = np.minimum(1.0, row_min(np.where(reachable, last, np.inf)))
     out = np.clip(ctrl * scale[:, None], lo, hi)
-    return out, (scale < 1.0) | (out != ctrl).any(axis=-1)
+    return out, (scale < 1.0) | row_any(out != ctrl)
 
 
 def limit_with_drift(
@@ -110,9 +110,9 @@ def limit_with_drift(
     b = ctrl - held
     with np.errstate(divide="ignore", invalid="ignore"):
         room = np.where(b > 0, (hi - held) / b, np.where(b < 0, (lo - held) / b, np.inf))
-    scale = np.clip(room.min(axis=-1), 0.0, 1.0)
+    scale = np.clip(row_min(room), 0.0, 1.0)
     out = held + scale[:, None] * b
-    fits = ((held >= lo) & (held <= hi)).all(axis=-1)
+    fits = row_all((held >= lo) & (held <= hi))
     changed = scale < 1.0
     if not fits.all():
         whole, whole_changed = limit_controls(ctrl[~fits], ranges[~fits])
@@ -120,10 +120,51 @@ def limit_with_drift(
     return out, changed
 
 
-def _at_bound(value: np.ndarray, bounds: np.ndarray) -> np.ndarray:
-    """Where value (B, nu) sits on (or beyond) its bound (nu, 2) or (B, nu, 2), to rounding."""
+def limit_command(
+    command: np.ndarray,
+    ctrlrange: np.ndarray,
+    limiting: str,
+    G: np.ndarray,
+    c: np.ndarray,
+    J: np.ndarray,
+    f: np.ndarray,
+) -> np.ndarray:
+    """The controls (B, nu) of `command` = G u + c brought into ctrlrange (nu, 2) or
+    (B, nu, 2): clipped per actuator (`limiting="clip"`), or scaled, as a whole where the
+    point has no drift (limit_controls) and keeping the drift's cancellation where it has
+    (limit_with_drift, whose held part is the controls of the feed-forward input -J+ f).
+    A command already in range is left as it is (and where none is out, nothing is
+    computed), and each point is limited by its own drift alone, whatever points share
+    its batch. Each way runs on the whole batch where any point needs it, which costs
+    less than gathering the points that do."""
+    lo, hi = ctrlrange[..., 0], ctrlrange[..., 1]
+    if limiting == "clip":
+        return np.clip(command, lo, hi)
+    out = ~row_all((command >= lo) & (command <= hi))  # NaN is out of range too
+    if not out.any():
+        return command
+    drift = row_any(f != 0)
+    limited = None
+    if (out & drift).any():
+        held = bmv(G, pinv_mv(J, -f)) + c
+        limited = limit_with_drift(command, held, ctrlrange)[0]
+    if (out & ~drift).any():
+        whole = limit_controls(command, ctrlrange)[0]
+        limited = whole if limited is None else np.where(drift[:, None], limited, whole)
+    return np.where(out[:, None], limited, command)
+
+
+def bound_margins(bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds (nu, 2) or (B, nu, 2) brought in by a rounding slack, lower and upper:
+    a value at or beyond one of them is at its bound (at_bound)."""
     slack = 1e-9 * (1.0 + np.abs(np.where(np.isfinite(bounds), bounds, 0.0)))
-    return (value <= bounds[..., 0] + slack[..., 0]) | (value >= bounds[..., 1] - slack[..., 1])
+    return bounds[..., 0] + slack[..., 0], bounds[..., 1] - slack[..., 1]
+
+
+def at_bound(value: np.ndarray, margins: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(B,) whether any component of value (B, nu) sits on (or beyond) its bound, given
+    the bounds' margins (bound_margins)."""
+    return row_any((value <= margins[0]) | (value >= margins[1]))
 
 
 def actuator_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
@@ -381,13 +422,14 @@ def _closed_loop(
     per_sim = batch.expanded("actuator_forcerange")  # a swept force limit, if any
     if per_sim is not None:
         force_limit = np.where(model.actuator_forcelimited[:, None], per_sim, force_limit)
+    force_margins = bound_margins(force_limit)  # fixed: once, not every step
     ctrlrange = system.control_range(batch)  # (B, nu, 2), renewed with every command
     warnings = batch.warning[:, :, 1].copy()  # zero after the reset: any is a failure
     failures = Failures(B)
     scored = np.zeros(B, dtype=bool)  # judged and stopped, not failed
     scored_at = np.full(B, -1)  # the step of the scored state
     stopped = failures.diverged  # diverged or scored: no longer stepped
-    failures.mark(~np.isfinite(x0).all(axis=1), "non-finite initial state")
+    failures.mark(~row_all(np.isfinite(x0)), "non-finite initial state")
     if warnings.any():
         failures.mark(warnings.any(axis=1), _warning_reason(np.zeros_like(warnings), warnings))
     seen = failures.count
@@ -444,7 +486,7 @@ def _closed_loop(
                 try:  # a controller that raises fails its own run, not the sweep
                     u, events = checked_command(
                         controller,
-                        system.error(target, sensed.x),
+                        e if sensed.x is obs.x else system.error(target, sensed.x),
                         sensed.J,
                         sensed.f,
                         limits,
@@ -460,18 +502,16 @@ def _closed_loop(
                     )
                     failures.mark(~failures.diverged, fault)
                     break
-                command = np.einsum("bij,bj->bi", G, u) + c
-                if limiting == "clip":
-                    command = np.clip(command, ctrlrange[..., 0], ctrlrange[..., 1])
-                elif sensed.f.any():  # keep the drift's cancellation, limit the feedback
-                    feedforward = bmv(left_pinv(sensed.J), -sensed.f)
-                    held = np.einsum("bij,bj->bi", G, feedforward) + c
-                    command = limit_with_drift(command, held, ctrlrange)[0]
-                else:  # driftless: scale the whole command
-                    command = limit_controls(command, ctrlrange)[0]
-            bad = ~np.isfinite(command).all(axis=1)
-            failures.mark(bad, "non-finite command (e.g. a singular J)")
+                command = limit_command(
+                    bmv(G, u) + c, ctrlrange, limiting, G, c, sensed.J, sensed.f
+                )
+            if not np.isfinite(command).all():  # the whole batch first: rare, cheap
+                bad = ~row_all(np.isfinite(command))
+                failures.mark(bad, "non-finite command (e.g. a singular J)")
             command[failures.diverged | scored] = 0.0
+            # an actuator at its control bound (where limiting put it, or where the
+            # controller chose to be): fixed until the next command
+            ctrl_saturated = at_bound(command, bound_margins(ctrlrange))
         ctrl[:] = command
         system.before_step(batch)
         try:
@@ -481,21 +521,22 @@ def _closed_loop(
             for i in err.ids:  # the rare path: a Python loop over the failed ones only
                 reason[i] = f"MuJoCo error: {batch.error(int(i))}"
             failures.mark(reason != "", reason)
-        now = batch.warning[:, :, 1].copy()
-        rose = (now > warnings).any(axis=1)
-        if rose.any():
-            failures.mark(rose, _warning_reason(warnings, now))
-        failures.mark(~np.isfinite(batch.qpos).all(axis=1), "non-finite state")
-        warnings = now
+        now = batch.warning[:, :, 1]
+        if (now != warnings).any():  # the whole batch first: rare, cheap
+            rose = row_any(now > warnings)
+            if rose.any():
+                failures.mark(rose, _warning_reason(warnings, now))
+            warnings = now.copy()
+        if not np.isfinite(batch.qpos).all():
+            failures.mark(~row_all(np.isfinite(batch.qpos)), "non-finite state")
         if failures.count != seen:  # step only the live ones from now on
             seen = failures.count
             alive_ids = np.flatnonzero(~(failures.diverged | scored))
 
-        # Saturated: an actuator at its control bound (where limiting put it, or where the
-        # controller chose to be) or at its force limit, read from the actuators themselves.
-        saturated = (_at_bound(ctrl, ctrlrange) | _at_bound(force, force_limit)).any(axis=1)
+        # Saturated: at a control bound, or at a force limit read from the actuators.
+        saturated = ctrl_saturated | at_bound(force, force_margins)
         stopped = failures.diverged | scored
-        power = np.where(stopped, 0.0, np.abs(force * velocity).sum(axis=1))
+        power = np.where(stopped, 0.0, row_sum(np.abs(force * velocity)))
         tracker.actuate(saturated & ~stopped, power, None if not scored.any() else ~stopped)
         stop = system.at_stop(batch)
         if stop is not None:

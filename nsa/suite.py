@@ -38,10 +38,10 @@ from dm_control.rl import control
 from dm_control.utils import rewards
 from dm_env import specs
 
-from nsa.control.linalg import bmv, left_pinv
+from nsa.control.linalg import bmv
 from nsa.gl import import_mujoco
 from nsa.grid import Axis
-from nsa.rollout import limit_controls, limit_with_drift
+from nsa.rollout import limit_command
 from nsa.spec import Benchmark, benchmark_files, benchmark_path, load_benchmark
 from nsa.systems import SYSTEMS, System, get_system, single
 
@@ -216,14 +216,9 @@ class Stabilize(control.Task):
         into the admissible range (`control_range`): clipped per actuator ("clip"), or
         scaled, as a whole without drift and with the drift's cancellation kept with it."""
         o = {k: np.asarray(v)[None] for k, v in observation.items()}
-        ranges = o["control_range"]
-        ctrl = bmv(o["input_map"], np.asarray(u, dtype=float)[None]) + o["input_offset"]
-        if limiting == "clip":
-            return np.clip(ctrl, ranges[..., 0], ranges[..., 1])[0]
-        if o["drift"].any():
-            held = bmv(o["input_map"], bmv(left_pinv(o["jacobian"]), -o["drift"]))
-            return limit_with_drift(ctrl, held + o["input_offset"], ranges)[0][0]
-        return limit_controls(ctrl, ranges)[0][0]
+        G, c = o["input_map"], o["input_offset"]
+        ctrl = bmv(G, np.asarray(u, dtype=float)[None]) + c
+        return limit_command(ctrl, o["control_range"], limiting, G, c, o["jacobian"], o["drift"])[0]
 
 
 def tasks(system_name: str) -> tuple[str, ...]:
