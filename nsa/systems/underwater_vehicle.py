@@ -243,6 +243,12 @@ class UnderwaterVehicle(PlanarPose):
         v = sim.qvel
         return self._to_world(sim, v[:, self._v["surge"]], v[:, self._v["sway"]])
 
+    def _current(self, sim) -> np.ndarray:
+        """The current (B, 2) at the vehicles: the uniform one needs no position."""
+        if self._kind == "uniform" and self._uniform is not None:
+            return self._uniform
+        return self.current_at(self._position(sim))
+
     def observe(self, sim) -> Observation:
         p = self._position(sim)
         x = self._pose(sim, p)
@@ -253,20 +259,29 @@ class UnderwaterVehicle(PlanarPose):
             f[:, :2] = self.current_at(p)
         return Observation(x, self.jacobian(x), f)
 
+    def _heading_axes(self, sim) -> tuple[np.ndarray, ...]:
+        """cos and sin of the heading psi (B,), in world axes and in the slides' (of psi
+        - a: the slide-frame components of the heading's unit vector)."""
+        psi = sim.qpos[:, self._q["yaw"]]
+        cp, sp = np.cos(psi), np.sin(psi)
+        c, s = self._cos_sin(sim)
+        return cp, sp, cp * c + sp * s, sp * c - cp * s
+
     def _pose(self, sim, p: np.ndarray) -> np.ndarray:
         """x (B, n) from the position p (B, 2) and the other joints: (x, y, heading)."""
         return np.concatenate([p, sim.qpos[:, self._q["yaw"], None]], axis=1)
 
-    def _water_speeds(self, sim) -> tuple[np.ndarray, np.ndarray]:
+    def _water_speeds(self, sim) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """The loops' measured rates (B, k), surge speed through the water first (the
         current is horizontal: heave and yaw rate are the joints' own), and the heading's
-        unit vector (B, 2)."""
-        psi = sim.qpos[:, self._q["yaw"]]
-        h = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
-        rel = self._ground_velocity(sim) - self.current_at(self._position(sim))
-        rates = [np.einsum("bk,bk->b", rel, h)]
-        rates += [sim.qvel[:, self._v[k]] for k in self.loops[1:]]
-        return np.stack(rates, axis=-1), h
+        axes (_heading_axes). The surge speed is the slides' velocity along the heading
+        in their own axes, less the current along it in world axes."""
+        cp, sp, cd, sd = axes = self._heading_axes(sim)
+        v, w = sim.qvel, self._current(sim)
+        surge = v[:, self._v["surge"]] * cd + v[:, self._v["sway"]] * sd
+        rates = [surge - (w[:, 0] * cp + w[:, 1] * sp)]
+        rates += [v[:, self._v[k]] for k in self.loops[1:]]
+        return np.stack(rates, axis=-1), axes
 
     def actuator_map(self, sim):
         """Speed and yaw-rate loops: (X, N) = K (u - measured) - (fluid force and moment),
@@ -275,10 +290,9 @@ class UnderwaterVehicle(PlanarPose):
         last step computed it, at the state before that step (10 ms old): a measurement
         one physics step late, in the slide axes of that step, which are the axes now
         (they turn only in before_step, after this)."""
-        rates, h = self._water_speeds(sim)
-        fluid = sim.qfrc_fluid
-        f_world = self._to_world(sim, fluid[:, self._v["surge"]], fluid[:, self._v["sway"]])
-        measured = [np.einsum("bk,bk->b", f_world, h)]
+        rates, (_, _, cd, sd) = self._water_speeds(sim)
+        fluid = sim.qfrc_fluid  # along the heading: in the slides' axes, as the speed
+        measured = [fluid[:, self._v["surge"]] * cd + fluid[:, self._v["sway"]] * sd]
         measured += [fluid[:, self._v[k]] for k in self.loops[1:]]
         c = (-self._gain * rates - np.stack(measured, axis=-1)) @ self._thrusts.T
         return np.broadcast_to(self._G, (len(c), *self._G.shape)), c
@@ -333,7 +347,8 @@ class UnderwaterVehicle(PlanarPose):
             return
         q, v = self._qpos, self._qvel
         if self.params["drift"] == "estimated":
-            rates, h = self._water_speeds(sim)
+            rates, (cp, sp, _, _) = self._water_speeds(sim)
+            h = np.stack([cp, sp], axis=-1)  # the heading, world axes
             pdot = self._ground_velocity(sim)
             self._estimate += (self.dt * self.params["observer_rate"]) * (
                 pdot - rates[:, :1] * h - self._estimate
