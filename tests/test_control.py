@@ -5,6 +5,7 @@ import pytest
 
 from nsa.control import IKC, NSA, InputLimits
 from nsa.control.linalg import (
+    OCTONION,
     bdot,
     bmv,
     cofactor_vector,
@@ -365,6 +366,11 @@ def test_cross_product_identities(n):
     np.testing.assert_allclose(cross(s * a + r * c, b), s * x + r * cross(c, b), atol=1e-10)
     if n == 3:
         np.testing.assert_allclose(x, np.cross(a, b), atol=1e-12)
+    else:  # the written-out terms are the structure constants' sum
+        for table in (OCTONION, cross_table(SLOTS)):
+            np.testing.assert_allclose(
+                cross(a, b, table), np.einsum("bi,bj,ijk->bk", a, b, table), atol=1e-12
+            )
 
 
 def test_relabelled_cross_product_keeps_the_identities_and_pairs_other_planes():

@@ -254,9 +254,10 @@ def _octonion_table() -> np.ndarray:
 OCTONION = _octonion_table()
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def cross(a: np.ndarray, b: np.ndarray, table: np.ndarray | None = None) -> np.ndarray:
     """a x b (B, n) for n = 3 or 7, the only dimensions where a cross product exists: a
-    bilinear map orthogonal to both factors with |a x b| = |a| |b| sin(angle)."""
+    bilinear map orthogonal to both factors with |a x b| = |a| |b| sin(angle). `table`:
+    the 7-D product's structure constants (7, 7, 7), default the octonions'."""
     n = a.shape[-1]
     if n == 3:
         a, b = a.T, b.T  # written out: np.cross costs three times as much on small batches
@@ -265,5 +266,22 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             axis=-1,
         )
     if n == 7:
-        return np.einsum("bi,bj,ijk->bk", a, b, OCTONION)
+        return _cross_terms(a, b, OCTONION if table is None else table)
     raise ValueError(f"a cross product exists in 3-D and 7-D only; this state is {n}-D")
+
+
+def _cross_terms(a: np.ndarray, b: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """(a x b)_k = sum_(i < j) C_ijk (a_i b_j - a_j b_i), the table being antisymmetric in
+    (i, j): three terms per component in 7-D, written out (an einsum over the whole
+    7 x 7 x 7 table costs fifteen times as much)."""
+    n = a.shape[-1]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    for k in range(n):
+        terms = [
+            table[i, j, k] * (a[..., i] * b[..., j] - a[..., j] * b[..., i])
+            for i in range(n)
+            for j in range(i + 1, n)
+            if table[i, j, k] != 0
+        ]
+        out[..., k] = reduce(np.add, terms)
+    return out

@@ -31,6 +31,7 @@ import numpy as np
 
 from nsa.control.base import Controller
 from nsa.control.linalg import (
+    COFACTOR_STATES,
     OCTONION,
     bdot,
     bmv,
@@ -51,9 +52,7 @@ MAX_SWITCH_ANGLE = 0.1  # rad
 def avoidance_direction(lam: np.ndarray, t: np.ndarray, table=None) -> np.ndarray:
     """lambda x t (B, n): orthogonal to both, of norm |P lambda| (n = 3 or 7); given a
     table (7, 7, 7), the 7-D cross product with those structure constants."""
-    if table is None:
-        return cross(lam, t)
-    return np.einsum("bi,bj,ijk->bk", lam, t, table)
+    return cross(lam, t, table)
 
 
 @functools.lru_cache(maxsize=16)
@@ -354,27 +353,30 @@ class NSA(Controller):
         return _omega(self.skew_pairs, m)
 
     def target_rate(self, e, J, f):
-        """lambda and r = kK lambda + kN gamma w - f, the state rate NSA asks J u to
-        make: NSA commands J+ r; NSA-QP tracks r through J under the limits."""
+        """lambda, J+ where it was formed (else None) and r = kK lambda + kN gamma w - f,
+        the state rate NSA asks J u to make: NSA commands J+ r; NSA-QP tracks r through J
+        under the limits."""
         lam = self.lam(e)
+        # J+ itself only where t needs it (beyond the written-out cofactors), then shared
+        J_pinv = None if J.shape[-2] <= COFACTOR_STATES else left_pinv(J)
         term = avoidance_term(
             lam,
-            null_direction(J),
+            null_direction(J, J_pinv),
             J,
-            None,
+            J_pinv,
             self.orient_band,
             self.switch_angle,
             ORIENTATIONS[self.orientation],
             self.skew_form(*J.shape[-2:]),
             self.table(J.shape[-2]),
         )
-        return lam, self.kK * lam + self.kN * term - f
+        return lam, J_pinv, self.kK * lam + self.kN * term - f
 
     def unconstrained(self, e, J, f, limits=None):
         """lambda and NSA's input J+ r, plus, with `range_gain` and a system whose inputs
         move joints with ranges to keep (InputLimits.range_gradient), the range slide."""
-        lam, r = self.target_rate(e, J, f)
-        u = pinv_mv(J, r)
+        lam, J_pinv, r = self.target_rate(e, J, f)
+        u = pinv_mv(J, r) if J_pinv is None else bmv(J_pinv, r)
         grad = None if limits is None or not self.range_gain else limits.range_gradient
         if grad is not None:
             u = u + range_slide(J, lam, self.range_gain * np.asarray(grad))
