@@ -8,8 +8,9 @@ starts in its box) for the same number of steps K = horizon / timestep:
   bare Batch     one mujoco.batch.Batch set up as nsa.rollout does it, the controls fixed
                  (the robot moves, so contacts do work), `batch.step(nstep=K)`: no Python
                  between steps; on 1 thread and on all threads
-  Batch per step the same, with one `batch.step()` call per step: the closed loop's calls
-                 without its Python work; on 1 thread and on all threads
+  Batch per step the same, with one `batch.step(stage=...)` call per step, each with the
+                 system's observe stage after it: the closed loop's calls without its
+                 Python work, its floor; on 1 thread and on all threads
   closed loop    `nsa.rollout.rollout` with --controller (NSA), the whole call, and with
                  --compare (e.g. nsa_qp) in the same rounds; on 1 thread and on all
                  (in lanes, rollout's default, and in one Batch with lanes = 1)
@@ -55,7 +56,9 @@ def moving_controls(model: mujoco.MjModel) -> np.ndarray:
 
 def bare_batch(system, x0, steps, nthread, per_step=False):
     """One run: reset and place the Batch as rollout does (untimed), then K steps in one
-    call, or with `per_step` in K calls of one step each, as the closed loop makes them."""
+    call, or with `per_step` in K calls of one step each, as the closed loop makes them:
+    each with the forward pass to the system's observe stage after it (a fresh J where J
+    comes from position-stage fields), so that it is the closed loop without its Python."""
     batch = mujoco.batch.Batch(system.model, len(x0), nthread=nthread)
     u = moving_controls(system.model)
 
@@ -67,7 +70,7 @@ def bare_batch(system, x0, steps, nthread, per_step=False):
         start = time.perf_counter()
         if per_step:
             for _ in range(steps):
-                batch.step()
+                batch.step(stage=system.observe_stage)
         else:
             batch.step(nstep=steps)
         return time.perf_counter() - start
