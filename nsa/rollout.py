@@ -20,12 +20,13 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import reduce
 
 import numpy as np
 from tqdm import tqdm
 
 from nsa.control import BaseController, InputLimits
-from nsa.control.linalg import bmv, pinv_mv, row_all, row_any, row_min, row_sum
+from nsa.control.linalg import bmv, pinv_mv, row_all, row_any, row_sum
 from nsa.gl import import_mujoco
 from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
@@ -68,6 +69,14 @@ def checked_command(controller: BaseController, e, J, f, limits, m: int, inputs)
     return u, events
 
 
+def _columns(a: np.ndarray) -> list[np.ndarray]:
+    """The actuator columns (B,) of controls (B, nu), or of a range's bound (nu,) or
+    (B, nu) as scalars or (B,) arrays. The limits below run per actuator on these: numpy
+    broadcasts a (nu,) bound over (B, nu) through an inner loop of nu elements, several
+    times slower than the same operation on whole columns."""
+    return [a[..., i] for i in range(a.shape[-1])]
+
+
 def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Bring each command vector (B, nu) into the actuators' ranges: ctrlrange (nu, 2), or
     (B, nu, 2), one per simulation, where the admissible controls depend on the state
@@ -81,14 +90,16 @@ def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray,
     zeroes the rest nor leaves its range. With zero inside every range this is the plain
     common scaling. Returns the limited controls and whether each was changed.
     """
-    lo, hi = ctrlrange[..., 0], ctrlrange[..., 1]
+    x, lo, hi = _columns(ctrl), _columns(ctrlrange[..., 0]), _columns(ctrlrange[..., 1])
+    scale = np.ones(len(ctrl))
     with np.errstate(divide="ignore", invalid="ignore"):
-        # s * ctrl in [lo, hi] <=> s in [first, last] (for ctrl != 0)
-        last = np.where(ctrl > 0, hi / ctrl, np.where(ctrl < 0, lo / ctrl, np.inf))
-        first = np.where(ctrl > 0, lo / ctrl, np.where(ctrl < 0, hi / ctrl, -np.inf))
-    reachable = (last > 0) & (first <= 1)
-    scale = np.minimum(1.0, row_min(np.where(reachable, last, np.inf)))
-    out = np.clip(ctrl * scale[:, None], lo, hi)
+        for xi, low, high in zip(x, lo, hi):
+            # s * x in [low, high] <=> s in [first, last] (for x != 0)
+            last = np.where(xi > 0, high / xi, np.where(xi < 0, low / xi, np.inf))
+            first = np.where(xi > 0, low / xi, np.where(xi < 0, high / xi, -np.inf))
+            reachable = (last > 0) & (first <= 1)
+            scale = np.minimum(scale, np.where(reachable, last, np.inf))
+    out = np.stack([np.clip(xi * scale, low, high) for xi, low, high in zip(x, lo, hi)], axis=-1)
     return out, (scale < 1.0) | row_any(out != ctrl)
 
 
@@ -105,16 +116,21 @@ def limit_with_drift(
     those fall back to `limit_controls` of the whole command. Returns the limited controls
     and whether each was changed.
     """
-    ranges = np.broadcast_to(ctrlrange, (*ctrl.shape, 2))  # (nu, 2) or (B, nu, 2)
-    lo, hi = ranges[..., 0], ranges[..., 1]
-    b = ctrl - held
+    a, lo, hi = _columns(held), _columns(ctrlrange[..., 0]), _columns(ctrlrange[..., 1])
+    b = [xi - ai for xi, ai in zip(_columns(ctrl), a)]
+    room = np.full(len(ctrl), np.inf)
+    fits = np.ones(len(ctrl), dtype=bool)
     with np.errstate(divide="ignore", invalid="ignore"):
-        room = np.where(b > 0, (hi - held) / b, np.where(b < 0, (lo - held) / b, np.inf))
-    scale = np.clip(row_min(room), 0.0, 1.0)
-    out = held + scale[:, None] * b
-    fits = row_all((held >= lo) & (held <= hi))
+        for ai, bi, low, high in zip(a, b, lo, hi):
+            room = np.minimum(
+                room, np.where(bi > 0, (high - ai) / bi, np.where(bi < 0, (low - ai) / bi, np.inf))
+            )
+            fits &= (ai >= low) & (ai <= high)
+    scale = np.clip(room, 0.0, 1.0)
+    out = np.stack([ai + scale * bi for ai, bi in zip(a, b)], axis=-1)
     changed = scale < 1.0
     if not fits.all():
+        ranges = np.broadcast_to(ctrlrange, (*ctrl.shape, 2))
         whole, whole_changed = limit_controls(ctrl[~fits], ranges[~fits])
         out[~fits], changed[~fits] = whole, whole_changed
     return out, changed
@@ -140,7 +156,9 @@ def limit_command(
     lo, hi = ctrlrange[..., 0], ctrlrange[..., 1]
     if limiting == "clip":
         return np.clip(command, lo, hi)
-    out = ~row_all((command >= lo) & (command <= hi))  # NaN is out of range too
+    columns = zip(_columns(command), _columns(lo), _columns(hi))
+    inside = [(x >= low) & (x <= high) for x, low, high in columns]
+    out = ~reduce(np.logical_and, inside)  # NaN is out of range too
     if not out.any():
         return command
     drift = row_any(f != 0)
@@ -164,7 +182,8 @@ def bound_margins(bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def at_bound(value: np.ndarray, margins: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """(B,) whether any component of value (B, nu) sits on (or beyond) its bound, given
     the bounds' margins (bound_margins)."""
-    return row_any((value <= margins[0]) | (value >= margins[1]))
+    columns = zip(_columns(value), _columns(margins[0]), _columns(margins[1]))
+    return reduce(np.logical_or, [(x <= low) | (x >= high) for x, low, high in columns])
 
 
 def actuator_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
