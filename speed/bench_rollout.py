@@ -29,6 +29,7 @@ peak memory of a --memory-points sweep in a fresh process.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import subprocess
@@ -41,6 +42,7 @@ import numpy as np
 
 from nsa.rollout import limit_controls, rollout
 from nsa.spec import benchmark_path, load_benchmark
+from nsa.suite import SingleSim
 from nsa.systems import get_system, single
 
 NAIVE_POINTS = 16  # the per-simulation Python loop is slow: a subset says enough
@@ -79,19 +81,22 @@ def bare_batch(system, x0, steps, nthread, per_step=False):
 
 
 def bare_mj_step(system, x0, steps):
-    """One run: place one MjData per start (untimed), then mj_step(nstep=K) on each in turn."""
-    m = system.model
-    datas = [mujoco.MjData(m) for _ in x0]
-    u = moving_controls(m)
+    """One run: place one MjData per start (untimed), then mj_step(nstep=K) on each in turn.
+    Each start has its own copy of the model too, so that what set_state writes per
+    simulation into a Batch's expanded model fields (the underwater vehicle's current,
+    its slides' axes) it writes here into that start's model, and both simulate the same."""
+    models = [copy.copy(system.model) for _ in x0]
+    datas = [mujoco.MjData(m) for m in models]
+    u = moving_controls(system.model)
 
     def run() -> float:
-        for d, x in zip(datas, x0):
+        for m, d, x in zip(models, datas, x0):
             mujoco.mj_resetData(m, d)
-            system.set_state(single(d), x[None])
+            system.set_state(SingleSim(m, d), x[None])
             mujoco.mj_forward(m, d)
             d.ctrl[:] = u
         start = time.perf_counter()
-        for d in datas:
+        for m, d in zip(models, datas):
             mujoco.mj_step(m, d, nstep=steps)
         return time.perf_counter() - start
 
