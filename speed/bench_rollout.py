@@ -35,6 +35,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import mujoco
 import mujoco.batch
@@ -219,6 +220,13 @@ def main() -> None:
         help="starts of the peak-memory sweep",
     )
     p.add_argument("--no-memory", action="store_true", help="skip the peak-memory sweep")
+    p.add_argument(
+        "--json",
+        metavar="PATH",
+        type=Path,
+        help="also write the final JSON line there (e.g. results/speed/rollout_SYSTEM.json, "
+        "from which speed/table.py renders the table of docs/scaling.md)",
+    )
     args = p.parse_args()
 
     cls = get_system(args.system)
@@ -397,25 +405,29 @@ def main() -> None:
         )
         peak = float(out.stdout.strip().splitlines()[-1])
         print(f"  peak memory of a {args.memory_points}-start, 1 s sweep: {peak:.0f} MB")
-    print(
-        json.dumps(
-            {
-                "system": args.system,
-                "points": n,
-                "steps": steps,
-                "horizon": args.horizon,
-                "repeats": args.repeats,
-                "threads": threads,
-                "naive_points": len(naive_x0),
-                "naive_steps": naive_steps,
-                "us_per_step": times,
-                "ratios": ratios,
-                "bare_mismatch": mismatch,
-                "memory_points": None if args.no_memory else args.memory_points,
-                "peak_mb": peak,
-            }
-        )
+    line = json.dumps(
+        {
+            "system": args.system,
+            "benchmark": bench.name,
+            "controller": args.controller,
+            "points": n,
+            "steps": steps,
+            "horizon": args.horizon,
+            "repeats": args.repeats,
+            "threads": threads,
+            "naive_points": len(naive_x0),
+            "naive_steps": naive_steps,
+            "us_per_step": times,
+            "ratios": ratios,
+            "bare_mismatch": mismatch,
+            "memory_points": None if args.no_memory else args.memory_points,
+            "peak_mb": peak,
+        }
     )
+    print(line)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(line + "\n")
 
 
 if __name__ == "__main__":

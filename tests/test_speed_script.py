@@ -33,6 +33,8 @@ RATIOS = {
 }
 KEYS = {
     "system",
+    "benchmark",
+    "controller",
     "points",
     "steps",
     "horizon",
@@ -86,8 +88,16 @@ def test_speed_script_compares_a_second_controller_and_measures_memory():
     assert report["memory_points"] == 16 and report["peak_mb"] > 0
 
 
-def test_speed_script_prints_every_number():
-    report = _run("--no-memory")
+def test_speed_script_prints_every_number(tmp_path):
+    report = _run("--no-memory", "--json", str(tmp_path / "rollout_unicycle.json"))
+    assert json.loads((tmp_path / "rollout_unicycle.json").read_text()) == report
+    table = subprocess.run(
+        [sys.executable, str(ROOT / "speed" / "table.py"), str(tmp_path / "rollout_unicycle.json")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert table.count("\n") == 3 and "| unicycle (nsa, 0.02 s) |" in table
     assert set(report) == KEYS
     assert report["points"] == 8 and report["steps"] == 10 and report["repeats"] == 2
     assert set(report["us_per_step"]) == VARIANTS and set(report["ratios"]) == RATIOS
