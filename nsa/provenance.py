@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import subprocess
@@ -23,6 +24,14 @@ PACKAGES = (
 
 
 def versions() -> dict[str, str]:
+    """The versions of Python and of the packages a result depends on."""
+    return dict(_versions())
+
+
+# Cached: the installed packages do not change under a running process, and reading their
+# metadata cost every sweep's merge 20 ms (a serial part of a chunked sweep).
+@functools.cache
+def _versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for name in PACKAGES:
         try:
