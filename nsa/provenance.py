@@ -61,6 +61,7 @@ def machine() -> dict:
     }
 
 
+@functools.cache  # the code that runs is the code first read: asked once, not per merge
 def git_commit() -> str | None:
     """The commit of the code that ran, with '-dirty' for uncommitted changes; None when
     the package is not in a git checkout (an installed wheel)."""
