@@ -13,7 +13,9 @@ starts in its box) for the same number of steps K = horizon / timestep:
                  Python work, its floor; on 1 thread and on all threads
   closed loop    `nsa.rollout.rollout` with --controller (NSA), the whole call, and with
                  --compare (e.g. nsa_qp) in the same rounds; on 1 thread and on all
-                 (in lanes, rollout's default, and in one Batch with lanes = 1)
+                 (in lanes, rollout's default, and in one Batch with lanes = 1); and
+                 on 1 thread in one Batch its time inside Batch.step alone (StepTimer):
+                 its physics under its own commands, told from its Python
   bare mj_step   `mujoco.mj_step(m, d, nstep=K)`, one MjData per start, one thread: the
                  classic reference
   naive loop     one MjData per simulation, observe, command and step per simulation in
@@ -129,6 +131,48 @@ def closed_loop(system, bench, label, x0, horizon, nthread, lanes=None):
         return time.perf_counter() - start
 
     return run
+
+
+class StepTimer:
+    """A Batch whose step() calls are timed, so that the closed loop's physics can be told
+    from its Python: everything else passes through to the Batch itself."""
+
+    real = mujoco.batch.Batch
+    seconds = 0.0  # in step(), since the last reset, over every instance
+
+    def __init__(self, *args, **kwargs):
+        object.__setattr__(self, "_batch", StepTimer.real(*args, **kwargs))
+
+    def __getattr__(self, name):
+        return getattr(self._batch, name)
+
+    def __setattr__(self, name, value):
+        setattr(self._batch, name, value)
+
+    def step(self, *args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return self._batch.step(*args, **kwargs)
+        finally:
+            StepTimer.seconds += time.perf_counter() - start
+
+
+def closed_loop_physics(system, bench, label, x0, horizon):
+    """One run of the closed loop on 1 thread in one Batch, returning only the time spent
+    inside Batch.step: its physics under its own commands (which may cost more or less
+    than bare stepping's fixed controls: contacts, solver iterations)."""
+    run = closed_loop(system, bench, label, x0, horizon, 1, lanes=1)
+
+    def physics() -> float:
+        StepTimer.seconds = 0.0
+        mujoco.batch.Batch = StepTimer  # rollout builds its Batch through this name
+        try:
+            run()
+        finally:
+            mujoco.batch.Batch = StepTimer.real
+        return StepTimer.seconds
+
+    return physics
 
 
 def naive_loop(system, bench, controller, x0, steps):
@@ -271,6 +315,12 @@ def main() -> None:
             steps,
             n,
         ),
+        "closed_loop_physics_1": (
+            f"closed loop ({args.controller}), 1 thread, one Batch: its time in Batch.step",
+            closed_loop_physics(system, bench, args.controller, x0, args.horizon),
+            steps,
+            n,
+        ),
         "mj_step_1": ("bare mj_step, 1 thread", mj_step, steps, n),
         "naive_1": (
             f"naive Python loop, 1 thread ({len(naive_x0)} starts, {naive_steps} steps)",
@@ -324,6 +374,11 @@ def main() -> None:
             "closed loop / Batch per step, all threads",
             "closed_loop_all",
             "batch_per_step_all",
+        ),
+        "closed_loop_physics_over_batch_per_step_1": (
+            "closed loop's time in Batch.step / Batch per step, 1 thread",
+            "closed_loop_physics_1",
+            "batch_per_step_1",
         ),
         "closed_loop_1_over_mj_step": (
             "closed loop, 1 thread / bare mj_step",

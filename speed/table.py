@@ -4,8 +4,9 @@
 
 Each file is the final line of one `python speed/bench_rollout.py ... --json PATH` run.
 Prints one Markdown row per file: microseconds per simulated step per start (medians) of
-bare Batch stepping, of the per-step Batch (the closed loop's floor) and of the closed
-loop, and the ratios at equal threads (medians of the per-round ratios, min-max).
+bare Batch stepping, of the per-step Batch (the closed loop's floor), of the closed loop
+and of its time inside Batch.step, and the ratios at equal threads (medians of the
+per-round ratios, min-max).
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from pathlib import Path
 RESULTS = Path(__file__).resolve().parents[1] / "results" / "speed"
 HEADER = (
     "| system (controller, horizon) | bare Batch 1 / 2 thr | per-step floor 1 thr | "
-    "closed loop 1 / 2 thr | ratio 1 thr | floor ratio 1 thr | ratio 2 thr | "
-    "speed-up from 2 threads |\n|---|---|---|---|---|---|---|---|"
+    "closed loop 1 / 2 thr | of which in Batch.step, 1 thr | ratio 1 thr | floor ratio "
+    "1 thr | ratio 2 thr | speed-up from 2 threads |\n|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -34,6 +35,7 @@ def row(run: dict) -> str:
         f"| {us['bare_batch_1']['median']:.2f} / {us['bare_batch_all']['median']:.2f} "
         f"| {us['batch_per_step_1']['median']:.2f} "
         f"| {us['closed_loop_1']['median']:.2f} / {us['closed_loop_all']['median']:.2f} "
+        f"| {us['closed_loop_physics_1']['median']:.2f} "
         f"| {_ratio(ratios['closed_loop_over_bare_batch_1'])} "
         f"| {floor:.2f} "
         f"| {_ratio(ratios['closed_loop_over_bare_batch_all'])} "

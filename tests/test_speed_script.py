@@ -15,6 +15,7 @@ VARIANTS = {
     "closed_loop_1",
     "closed_loop_all",
     "closed_loop_all_one_batch",
+    "closed_loop_physics_1",
     "mj_step_1",
     "naive_1",
 }
@@ -24,6 +25,7 @@ RATIOS = {
     "one_batch_over_bare_batch_all",
     "closed_loop_over_batch_per_step_1",
     "closed_loop_over_batch_per_step_all",
+    "closed_loop_physics_over_batch_per_step_1",
     "closed_loop_1_over_mj_step",
     "bare_batch_1_over_mj_step",
     "threads_speedup_bare_batch",
