@@ -28,9 +28,14 @@ for name, path in benchmark_files(get_system('$system')).items():
       python scripts/target_study.py --out results/unicycle
       python scripts/tune.py --samples 32 --seed 101 ;;
     underwater_vehicle)
-      for bench in results/underwater_vehicle/*/; do python scripts/delta_table.py "$bench"; done ;;
+      for bench in results/underwater_vehicle/*/; do python scripts/delta_table.py "$bench"; done
+      python scripts/tune.py --system underwater_vehicle --benchmark baselines \
+        --starts midpoints --keep current_direction ;;
     tailed_robot)
-      python scripts/tailed_robot_traps.py > results/tailed_robot/flight/traps.txt ;;
+      python scripts/tailed_robot_traps.py > results/tailed_robot/flight/traps.txt
+      python scripts/tune.py --system tailed_robot --benchmark baselines --samples 32 --seed 101 ;;
+    underwater_heave | floating_arm)
+      python scripts/tune.py --system "$system" --benchmark default --samples 32 --seed 101 ;;
   esac
 done
 python scripts/reproduce_figures.py
