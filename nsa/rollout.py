@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from nsa.control import BaseController, InputLimits
-from nsa.control.linalg import bmv, pinv_mv, row_all, row_any, row_sum
+from nsa.control.linalg import bmv, columns, pinv_mv, row_all, row_any, row_sum
 from nsa.gl import import_mujoco
 from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
@@ -69,14 +69,6 @@ def checked_command(controller: BaseController, e, J, f, limits, m: int, inputs)
     return u, events
 
 
-def _columns(a: np.ndarray) -> list[np.ndarray]:
-    """The actuator columns (B,) of controls (B, nu), or of a range's bound (nu,) or
-    (B, nu) as scalars or (B,) arrays. The limits below run per actuator on these: numpy
-    broadcasts a (nu,) bound over (B, nu) through an inner loop of nu elements, several
-    times slower than the same operation on whole columns."""
-    return [a[..., i] for i in range(a.shape[-1])]
-
-
 def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Bring each command vector (B, nu) into the actuators' ranges: ctrlrange (nu, 2), or
     (B, nu, 2), one per simulation, where the admissible controls depend on the state
@@ -88,9 +80,10 @@ def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray,
     reverse command to a one-way thruster with range [0, hi], or one below a positive
     lower bound) takes no part in the scale and is clipped alone, so that it neither
     zeroes the rest nor leaves its range. With zero inside every range this is the plain
-    common scaling. Returns the limited controls and whether each was changed.
+    common scaling. Returns the limited controls and whether each was changed. It runs
+    actuator by actuator (linalg.columns), as do the limits below.
     """
-    x, lo, hi = _columns(ctrl), _columns(ctrlrange[..., 0]), _columns(ctrlrange[..., 1])
+    x, lo, hi = columns(ctrl), columns(ctrlrange[..., 0]), columns(ctrlrange[..., 1])
     scale = np.ones(len(ctrl))
     with np.errstate(divide="ignore", invalid="ignore"):
         for xi, low, high in zip(x, lo, hi):
@@ -116,8 +109,8 @@ def limit_with_drift(
     those fall back to `limit_controls` of the whole command. Returns the limited controls
     and whether each was changed.
     """
-    a, lo, hi = _columns(held), _columns(ctrlrange[..., 0]), _columns(ctrlrange[..., 1])
-    b = [xi - ai for xi, ai in zip(_columns(ctrl), a)]
+    a, lo, hi = columns(held), columns(ctrlrange[..., 0]), columns(ctrlrange[..., 1])
+    b = [xi - ai for xi, ai in zip(columns(ctrl), a)]
     room = np.full(len(ctrl), np.inf)
     fits = np.ones(len(ctrl), dtype=bool)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -156,8 +149,8 @@ def limit_command(
     lo, hi = ctrlrange[..., 0], ctrlrange[..., 1]
     if limiting == "clip":
         return np.clip(command, lo, hi)
-    columns = zip(_columns(command), _columns(lo), _columns(hi))
-    inside = [(x >= low) & (x <= high) for x, low, high in columns]
+    per_actuator = zip(columns(command), columns(lo), columns(hi))
+    inside = [(x >= low) & (x <= high) for x, low, high in per_actuator]
     out = ~reduce(np.logical_and, inside)  # NaN is out of range too
     if not out.any():
         return command
@@ -182,8 +175,8 @@ def bound_margins(bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def at_bound(value: np.ndarray, margins: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """(B,) whether any component of value (B, nu) sits on (or beyond) its bound, given
     the bounds' margins (bound_margins)."""
-    columns = zip(_columns(value), _columns(margins[0]), _columns(margins[1]))
-    return reduce(np.logical_or, [(x <= low) | (x >= high) for x, low, high in columns])
+    per_actuator = zip(columns(value), columns(margins[0]), columns(margins[1]))
+    return reduce(np.logical_or, [(x <= low) | (x >= high) for x, low, high in per_actuator])
 
 
 def actuator_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:

@@ -14,32 +14,38 @@ import numpy as np
 SHORT_AXIS = 8
 
 
-def _columns(ufunc, a: np.ndarray) -> np.ndarray:
+def columns(a: np.ndarray) -> list[np.ndarray]:
+    """The entries a[..., j] along the last axis, each of the leading shape (a scalar
+    where there is none). Arithmetic on these runs over whole columns: numpy broadcasts
+    a (k,) array over (B, k) through an inner loop of k elements, several times slower."""
+    return [a[..., j] for j in range(a.shape[-1])]
+
+
+def _reduce_last(ufunc, a: np.ndarray) -> np.ndarray:
     """ufunc.reduce(a, axis=-1), column by column on a short last axis."""
-    k = a.shape[-1]
-    if not 1 < k < SHORT_AXIS:  # one term: numpy's sum turns -0.0 into 0.0
+    if not 1 < a.shape[-1] < SHORT_AXIS:  # one term: numpy's sum turns -0.0 into 0.0
         return ufunc.reduce(a, axis=-1)
-    return reduce(ufunc, (a[..., j] for j in range(k)))
+    return reduce(ufunc, columns(a))
 
 
 def row_sum(a: np.ndarray) -> np.ndarray:
     """a.sum(axis=-1)."""
-    return _columns(np.add, a)
+    return _reduce_last(np.add, a)
 
 
 def row_min(a: np.ndarray) -> np.ndarray:
     """a.min(axis=-1), NaN propagated as numpy's."""
-    return _columns(np.minimum, a)
+    return _reduce_last(np.minimum, a)
 
 
 def row_any(mask: np.ndarray) -> np.ndarray:
     """mask.any(axis=-1)."""
-    return _columns(np.logical_or, mask)
+    return _reduce_last(np.logical_or, mask)
 
 
 def row_all(mask: np.ndarray) -> np.ndarray:
     """mask.all(axis=-1)."""
-    return _columns(np.logical_and, mask)
+    return _reduce_last(np.logical_and, mask)
 
 
 def row_norm(a: np.ndarray) -> np.ndarray:
@@ -96,8 +102,7 @@ def pinv_mv(J: np.ndarray, x: np.ndarray) -> np.ndarray:
     if m not in (2, 3):
         return bmv(left_pinv(J), x)
     col, adj, inv_det = _gram_inverse(J)
-    xs = [x[..., i] for i in range(x.shape[-1])]
-    v = [_dot(c, xs) for c in col]  # J^T x
+    v = [_dot(c, columns(x)) for c in col]  # J^T x
     return np.stack([_dot(adj[k], v) * inv_det for k in range(m)], axis=-1)
 
 
