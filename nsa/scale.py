@@ -142,8 +142,18 @@ def _execute(todo, task, backend, manifest, retries, parts, progress) -> dict[st
     try:
         while queue or running:
             while queue and len(running) < backend.slots:
-                c = queue.pop(0)
-                running[executor.submit(chunks_mod.run_chunk, {**task, "chunk": c.to_json()})] = c
+                try:
+                    future = executor.submit(
+                        chunks_mod.run_chunk, {**task, "chunk": queue[0].to_json()}
+                    )
+                except BrokenProcessPool:
+                    # A worker died since the last wait. The chunks in flight report it
+                    # below and bring a fresh pool; with none in flight, get one here.
+                    if running:
+                        break
+                    executor = backend.executor(fresh=True)
+                    continue
+                running[future] = queue.pop(0)
             done, _ = wait(running, return_when=FIRST_COMPLETED)
             broken = False
             for future in done:

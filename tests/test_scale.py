@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from nsa import bench, results
+from nsa.backends import Backend
 
 # A tiny noisy, delayed grid: 9 starts, 0.3 s; the noise makes chunking invariance a test
 # of the per-point noise keys, not only of independent simulations.
@@ -139,6 +140,25 @@ def test_worker_killed_in_a_pool_is_retried(tmp_path, reference):
     assert done.returncode == 0, done.stderr
     assert manifest(tmp_path)["ikc.3-6"]["attempts"] == 2
     assert "0 failed" in done.stdout and " 0 retried" not in done.stdout
+    same(outcome(tmp_path), reference)
+
+
+def test_a_pool_broken_before_a_submit_is_replaced(tmp_path, reference, monkeypatch):
+    # A worker can die between one wait and the next submit, which then raises
+    # BrokenProcessPool. Here it dies before the first submit: the sweep needs a fresh pool.
+    made = []
+    make = Backend._make
+
+    def broken_first(self):
+        pool = make(self)
+        if not made:
+            pool.submit(os._exit, 1).exception()  # its worker dies: broken for good
+        made.append(pool)
+        return pool
+
+    monkeypatch.setattr(Backend, "_make", broken_first)
+    assert run(tmp_path, "--workers", "2", "--chunk-size", "3") == 0
+    assert len(made) == 2
     same(outcome(tmp_path), reference)
 
 
