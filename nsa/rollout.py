@@ -88,8 +88,9 @@ def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray,
     with np.errstate(divide="ignore", invalid="ignore"):
         for xi, low, high in zip(x, lo, hi):
             # s * x in [low, high] <=> s in [first, last] (for x != 0)
-            last = np.where(xi > 0, high / xi, np.where(xi < 0, low / xi, np.inf))
-            first = np.where(xi > 0, low / xi, np.where(xi < 0, high / xi, -np.inf))
+            up, down, to_high, to_low = xi > 0, xi < 0, high / xi, low / xi
+            last = np.where(up, to_high, np.where(down, to_low, np.inf))
+            first = np.where(up, to_low, np.where(down, to_high, -np.inf))
             reachable = (last > 0) & (first <= 1)
             scale = np.minimum(scale, np.where(reachable, last, np.inf))
     out = np.stack([np.clip(xi * scale, low, high) for xi, low, high in zip(x, lo, hi)], axis=-1)
@@ -109,6 +110,17 @@ def limit_with_drift(
     those fall back to `limit_controls` of the whole command. Returns the limited controls
     and whether each was changed.
     """
+    out, changed, fits = _scale_feedback(ctrl, held, ctrlrange)
+    if not fits.all():
+        ranges = np.broadcast_to(ctrlrange, (*ctrl.shape, 2))
+        whole, whole_changed = limit_controls(ctrl[~fits], ranges[~fits])
+        out[~fits], changed[~fits] = whole, whole_changed
+    return out, changed
+
+
+def _scale_feedback(ctrl, held, ctrlrange) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """limit_with_drift's scaling of the feedback, and where the held part fits at all
+    (elsewhere its result is void)."""
     a, lo, hi = columns(held), columns(ctrlrange[..., 0]), columns(ctrlrange[..., 1])
     b = [xi - ai for xi, ai in zip(columns(ctrl), a)]
     room = np.full(len(ctrl), np.inf)
@@ -121,12 +133,7 @@ def limit_with_drift(
             fits &= (ai >= low) & (ai <= high)
     scale = np.clip(room, 0.0, 1.0)
     out = np.stack([ai + scale * bi for ai, bi in zip(a, b)], axis=-1)
-    changed = scale < 1.0
-    if not fits.all():
-        ranges = np.broadcast_to(ctrlrange, (*ctrl.shape, 2))
-        whole, whole_changed = limit_controls(ctrl[~fits], ranges[~fits])
-        out[~fits], changed[~fits] = whole, whole_changed
-    return out, changed
+    return out, scale < 1.0, fits
 
 
 def limit_command(
@@ -155,13 +162,14 @@ def limit_command(
     if not out.any():
         return command
     drift = row_any(f != 0)
-    limited = None
+    kept = np.zeros(len(command), dtype=bool)  # limited keeping the drift's cancellation
     if (out & drift).any():
         held = bmv(G, pinv_mv(J, -f)) + c
-        limited = limit_with_drift(command, held, ctrlrange)[0]
-    if (out & ~drift).any():
+        limited, _, fits = _scale_feedback(command, held, ctrlrange)
+        kept = drift & fits
+    if (out & ~kept).any():  # the rest, as limit_with_drift's fallback: scaled whole
         whole = limit_controls(command, ctrlrange)[0]
-        limited = whole if limited is None else np.where(drift[:, None], limited, whole)
+        limited = whole if not kept.any() else np.where(kept[:, None], limited, whole)
     return np.where(out[:, None], limited, command)
 
 
@@ -420,7 +428,8 @@ def _closed_loop(
     B, n = x0.shape[0], system.n
     model = system.model
     hold = sensing.hold_steps(system.dt)
-    trajectory = np.full((B, len(sampled), n), np.nan, dtype=np.float32)
+    # sample-major while it fills: a sample is one contiguous write, not one per point
+    trajectory = np.full((len(sampled), B, n), np.nan, dtype=np.float32)
     sample = 0
 
     batch = mujoco.batch.Batch(model, B, nthread=nthread)
@@ -470,8 +479,8 @@ def _closed_loop(
         if observer is not None:
             observer(k, batch, diverged.copy())
         if k == sampled[sample]:
-            trajectory[:, sample] = system.to_display(obs.x)
-            trajectory[diverged, sample] = np.nan
+            trajectory[sample] = system.to_display(obs.x)
+            trajectory[sample, diverged] = np.nan
             sample = min(sample + 1, len(sampled) - 1)
         if k == steps or stopped.all():
             if k < steps:  # all stopped early: each state holds to the end, as it would
@@ -483,7 +492,7 @@ def _closed_loop(
                     tracker.sample(int(sampled[j]), measured)
                 held = system.to_display(obs.x)
                 held[diverged] = np.nan
-                trajectory[:, later] = held[:, None].astype(np.float32)
+                trajectory[later] = held.astype(np.float32)
             break
 
         sensor.record(obs)
@@ -563,4 +572,5 @@ def _closed_loop(
     records["failure"] = failures.reason.astype(str)
     records["unreachable"] = unreachable
     records["final_state"] = np.where(failures.diverged[:, None], np.nan, system.to_display(obs.x))
+    trajectory = np.ascontiguousarray(trajectory.transpose(1, 0, 2))  # (B, R, n)
     return Rollout(records, sampled * system.dt, trajectory, fault)

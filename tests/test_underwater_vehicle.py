@@ -162,22 +162,26 @@ def test_limits_keep_the_drift_cancelling_part():
 
 def test_limit_command_limits_each_point_by_its_own_drift():
     """In range: unchanged to the bit. Out of range: a point with drift keeps its
-    feed-forward (limit_with_drift), one without is scaled whole (limit_controls), whatever
-    the other points of its batch."""
+    feed-forward (limit_with_drift), one without is scaled whole (limit_controls), as is
+    one whose feed-forward alone is out of range, whatever the other points of its batch."""
     rng = np.array([[-65.0, 130.0], [-65.0, 130.0]])
-    G = np.broadcast_to(np.array([[1.0, 1.0], [1.0, -1.0]]), (3, 2, 2))
-    c = np.array([[0.0, 0.0], [20.0, -10.0], [3.0, -1.0]])  # offsets of the inner loops
-    J = np.broadcast_to(np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]), (3, 3, 2))
-    f = np.array([[-90.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # drift: 1st only
-    ctrl = np.array([[200.0, 80.0], [200.0, 80.0], [0.1, 129.9]])  # the 3rd fits
+    G = np.broadcast_to(np.array([[1.0, 1.0], [1.0, -1.0]]), (4, 2, 2))
+    c = np.array([[0.0, 0.0], [20.0, -10.0], [3.0, -1.0], [0.0, 0.0]])  # the loops' offsets
+    J = np.broadcast_to(np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]), (4, 3, 2))
+    # drift at the 1st and the 4th, whose feed-forward (200, 200) is out of range
+    f = np.array([[-90.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [-200.0, 0.0, 0.0]])
+    ctrl = np.array([[200.0, 80.0], [200.0, 80.0], [0.1, 129.9], [200.0, 80.0]])  # 3rd fits
     out = limit_command(ctrl, rng, "scale", G, c, J, f)
     held = np.einsum("ij,j->i", G[0], np.linalg.pinv(J[0]) @ -f[0]) + c[0]
     np.testing.assert_allclose(out[0], limit_with_drift(ctrl[:1], held[None], rng)[0][0])
     np.testing.assert_allclose(out[1], limit_controls(ctrl[1:2], rng)[0][0])
     assert not np.allclose(out[0], out[1])  # the two ways differ here
     np.testing.assert_array_equal(out[2], ctrl[2])
-    alone = limit_command(ctrl[1:], rng, "scale", G[1:], c[1:], J[1:], f[1:])
-    np.testing.assert_array_equal(alone, out[1:])
+    np.testing.assert_array_equal(out[3], limit_controls(ctrl[3:], rng)[0][0])
+    for s in (slice(1, 2), slice(1, 3), slice(3, 4)):  # bit-identical in any company
+        np.testing.assert_array_equal(
+            limit_command(ctrl[s], rng, "scale", G[s], c[s], J[s], f[s]), out[s]
+        )
     np.testing.assert_array_equal(limit_command(ctrl, rng, "clip", G, c, J, f)[0], [130.0, 80.0])
 
 
