@@ -16,6 +16,7 @@ import copy
 import math
 import os
 import sys
+import time
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -303,9 +304,8 @@ def rollout(
     Batch's threads share out the physics only, and the controller's numpy then runs
     alone between steps; lanes overlap one lane's numpy with another's physics
     (Batch.step releases the GIL). Each simulation is independent of the others, so the
-    outcome is the same whatever the lanes (tests/test_rollout.py). By default (None) one
-    lane per thread where every lane gets at least MIN_LANE_POINTS starts, else one lane;
-    an `observer` needs the one Batch, so it runs one lane.
+    outcome is the same whatever the lanes (tests/test_rollout.py). By default (None)
+    `default_lanes` picks them; an `observer` needs the one Batch, so it runs one lane.
 
     States are recorded every few steps: at most `record_samples` per simulation and at
     most `record_mb` megabytes in all, whichever is coarser. `observer(k, batch, diverged)`,
@@ -337,7 +337,7 @@ def rollout(
     sampled = np.unique(np.r_[np.arange(0, steps + 1, every), steps])  # the end included
     threads = nthread or os.cpu_count() or 1
     if lanes is None:
-        lanes = 1 if observer is not None else max(1, min(threads, B // MIN_LANE_POINTS))
+        lanes = 1 if observer is not None else default_lanes(system, x0, threads)
     if not 1 <= lanes <= max(1, B) or (observer is not None and lanes > 1):
         raise ValueError(f"lanes must be 1 to {B} (1 with an observer), got {lanes}")
     bar = tqdm(
@@ -384,6 +384,38 @@ def rollout(
 # The fewest starts a lane gets: below it, the per-step Python calls of another lane cost
 # more than the overlap saves.
 MIN_LANE_POINTS = 64
+# The least time a simulation step takes where lanes pay. The lanes' numpy runs in turn
+# under the GIL, each lane's as many numpy calls as one Batch's, so lanes only pay where
+# the physics they overlap is heavy: on 2 threads they cost the vehicles (about 2 us a
+# step) 1.1x (2,000 starts) to 1.8x (256) the time of one Batch, and save the unicycle
+# (6.5 us) and the floating arm (12.5 us) 2-15% (speed/bench_rollout.py, one Batch).
+MIN_LANE_STEP_US = 4.0
+PROBE_POINTS, PROBE_STEPS = 32, 10
+
+
+def default_lanes(system: System, x0: np.ndarray, threads: int) -> int:
+    """One lane per thread where every lane gets at least MIN_LANE_POINTS starts and a
+    simulation step costs at least MIN_LANE_STEP_US (measured: physics_step_us), else one.
+    A timing may pick either way near the bound; the outcome is the same."""
+    lanes = max(1, min(threads, len(x0) // MIN_LANE_POINTS))
+    if lanes > 1 and physics_step_us(system, x0) < MIN_LANE_STEP_US:
+        return 1
+    return lanes
+
+
+def physics_step_us(system: System, x0: np.ndarray) -> float:
+    """What one simulation step costs, in microseconds: a Batch on one thread stepping
+    PROBE_POINTS of the starts PROBE_STEPS times, at rest (controls zero), warmed up."""
+    probe = copy.copy(system)  # set_state may keep views of its Batch, as a lane's copy
+    starts = x0[np.linspace(0, len(x0) - 1, min(PROBE_POINTS, len(x0))).astype(int)]
+    batch = mujoco.batch.Batch(system.model, len(starts), nthread=1)
+    batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    probe.set_state(batch, starts)
+    batch.forward()
+    batch.step(nstep=2)
+    start = time.perf_counter()
+    batch.step(nstep=PROBE_STEPS)
+    return (time.perf_counter() - start) / (PROBE_STEPS * len(starts)) * 1e6
 
 
 def concatenate(parts: list[Rollout]) -> Rollout:

@@ -50,6 +50,18 @@ def test_lanes_give_the_outcome_of_one_batch(name, benchmark, horizon):
     assert np.isfinite(one.trajectory).any()  # the comparison is not of NaN alone
 
 
+@pytest.mark.parametrize("name", ["unicycle", "underwater_vehicle"])
+def test_default_lanes_give_the_outcome_of_one_batch(name):
+    # 128 starts on 2 threads: two lanes of 64 possible, so the default probes a copy of
+    # the system for what a step costs (the unicycle's: lanes; the vehicle's: one Batch);
+    # neither the probe nor the choice may change what the sweep computes.
+    one = run(name, None, 1, points=128, horizon=0.1)
+    default = run(name, None, None, points=128, horizon=0.1)
+    for key, value in one.records.items():
+        np.testing.assert_array_equal(value, default.records[key], err_msg=key)
+    np.testing.assert_array_equal(one.trajectory, default.trajectory)
+
+
 @pytest.mark.parametrize("lanes", [0, 13])
 def test_bad_lanes_rejected(lanes):
     with pytest.raises(ValueError, match="lanes"):
