@@ -406,15 +406,22 @@ def default_lanes(system: System, x0: np.ndarray, threads: int) -> int:
 def physics_step_us(system: System, x0: np.ndarray) -> float:
     """What one simulation step costs, in microseconds: a Batch on one thread stepping
     PROBE_POINTS of the starts PROBE_STEPS times, at rest (controls zero), warmed up."""
+    finite = np.flatnonzero(row_all(np.isfinite(x0)))  # the others fail at once
+    if not len(finite):
+        return math.inf
+    pick = np.linspace(0, len(finite) - 1, min(PROBE_POINTS, len(finite))).astype(int)
+    starts = x0[finite[pick]]
     probe = copy.copy(system)  # set_state may keep views of its Batch, as a lane's copy
-    starts = x0[np.linspace(0, len(x0) - 1, min(PROBE_POINTS, len(x0))).astype(int)]
     batch = mujoco.batch.Batch(system.model, len(starts), nthread=1)
-    batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-    probe.set_state(batch, starts)
-    batch.forward()
-    batch.step(nstep=2)
-    start = time.perf_counter()
-    batch.step(nstep=PROBE_STEPS)
+    try:
+        batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        probe.set_state(batch, starts)
+        batch.forward()
+        batch.step(nstep=2)
+        start = time.perf_counter()
+        batch.step(nstep=PROBE_STEPS)
+    except Exception:  # a start that fails fails in the rollout itself, reported there
+        return math.inf
     return (time.perf_counter() - start) / (PROBE_STEPS * len(starts)) * 1e6
 
 
