@@ -13,7 +13,8 @@ starts in its box) for the same number of steps K = horizon / timestep:
                  Python work, its floor; on 1 thread and on all threads
   closed loop    `nsa.rollout.rollout` with --controller (NSA), the whole call, and with
                  --compare (e.g. nsa_qp) in the same rounds; on 1 thread and on all
-                 (in lanes, rollout's default, and in one Batch with lanes = 1); and
+                 (as rollout's default_lanes picks, and both ways: in one Batch with
+                 lanes = 1, and in one lane per thread); and
                  on 1 thread in one Batch its time inside Batch.step alone (StepTimer):
                  its physics under its own commands, told from its Python
   bare mj_step   `mujoco.mj_step(m, d, nstep=K)`, one MjData per start, one thread: the
@@ -43,7 +44,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from nsa.rollout import limit_controls, rollout
+from nsa.rollout import default_lanes, limit_controls, rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.suite import SingleSim
 from nsa.systems import get_system, single
@@ -315,6 +316,12 @@ def main() -> None:
             steps,
             n,
         ),
+        "closed_loop_all_lanes": (
+            f"closed loop ({args.controller}), all threads, in lanes (one per thread)",
+            closed_loop(system, bench, args.controller, x0, args.horizon, 0, lanes=threads),
+            steps,
+            n,
+        ),
         "closed_loop_physics_1": (
             f"closed loop ({args.controller}), 1 thread, one Batch: its time in Batch.step",
             closed_loop_physics(system, bench, args.controller, x0, args.horizon),
@@ -363,6 +370,11 @@ def main() -> None:
         "one_batch_over_bare_batch_all": (
             "closed loop, one Batch / bare Batch, all threads",
             "closed_loop_all_one_batch",
+            "bare_batch_all",
+        ),
+        "lanes_over_bare_batch_all": (
+            "closed loop, in lanes / bare Batch, all threads",
+            "closed_loop_all_lanes",
             "bare_batch_all",
         ),
         "closed_loop_over_batch_per_step_1": (
@@ -424,12 +436,13 @@ def main() -> None:
                 f"bare_batch_{t}",
             )
     ratios = {name: spread(np.divide(us[a], us[b])) for name, (_, a, b) in ratio_defs.items()}
+    chosen = default_lanes(system, x0, threads)  # what closed_loop_all ran: its probe's pick
     times = {name: spread(v) for name, v in us.items()}
 
     print(
         f"{args.system}/{bench.name}, {args.controller}, {n} starts, {steps} steps "
         f"({args.horizon:g} s) per run, {args.repeats} interleaved runs after a warm-up; "
-        f"all threads = {threads}"
+        f"all threads = {threads}; the default on all threads: {chosen} lane(s)"
     )
     print(f"  {'us per simulated step per start':58s} median   [min - max]")
     for name, (label, *_) in variants.items():
@@ -470,6 +483,7 @@ def main() -> None:
             "horizon": args.horizon,
             "repeats": args.repeats,
             "threads": threads,
+            "default_lanes": chosen,
             "naive_points": len(naive_x0),
             "naive_steps": naive_steps,
             "us_per_step": times,

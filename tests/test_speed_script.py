@@ -15,6 +15,7 @@ VARIANTS = {
     "closed_loop_1",
     "closed_loop_all",
     "closed_loop_all_one_batch",
+    "closed_loop_all_lanes",
     "closed_loop_physics_1",
     "mj_step_1",
     "naive_1",
@@ -23,6 +24,7 @@ RATIOS = {
     "closed_loop_over_bare_batch_1",
     "closed_loop_over_bare_batch_all",
     "one_batch_over_bare_batch_all",
+    "lanes_over_bare_batch_all",
     "closed_loop_over_batch_per_step_1",
     "closed_loop_over_batch_per_step_all",
     "closed_loop_physics_over_batch_per_step_1",
@@ -42,6 +44,7 @@ KEYS = {
     "horizon",
     "repeats",
     "threads",
+    "default_lanes",
     "naive_points",
     "naive_steps",
     "us_per_step",
@@ -102,6 +105,7 @@ def test_speed_script_prints_every_number(tmp_path):
     assert table.count("\n") == 3 and "| unicycle (nsa, 0.02 s) |" in table
     assert set(report) == KEYS
     assert report["points"] == 8 and report["steps"] == 10 and report["repeats"] == 2
+    assert report["default_lanes"] == 1  # 8 starts: too few for two lanes of 64
     assert set(report["us_per_step"]) == VARIANTS and set(report["ratios"]) == RATIOS
     for stats in [*report["us_per_step"].values(), *report["ratios"].values()]:
         assert set(stats) == {"median", "min", "max"}
