@@ -33,6 +33,7 @@ for name, path in benchmark_files(get_system('$system')).items():
         --starts midpoints --keep current_direction ;;
     tailed_robot)
       python scripts/tailed_robot_traps.py > results/tailed_robot/flight/traps.txt
+      python scripts/tailed_robot_free_tail.py --out results/tailed_robot/flight_free_tail
       python scripts/tune.py --system tailed_robot --benchmark baselines --samples 32 --seed 101 ;;
     underwater_heave | floating_arm)
       python scripts/tune.py --system "$system" --benchmark default --samples 32 --seed 101 ;;
