@@ -99,7 +99,7 @@ def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray,
 
 
 def limit_with_drift(
-    ctrl: np.ndarray, held: np.ndarray, ctrlrange: np.ndarray
+    ctrl: np.ndarray, held: np.ndarray, ctrlrange: np.ndarray, keep: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Bring each command (B, nu) into range keeping its drift-cancelling part `held`.
 
@@ -108,20 +108,10 @@ def limit_with_drift(
     ctrl would scale a too, which then stops cancelling the drift (docs/method.md,
     "Limits under drift"); instead the feedback is scaled, ctrl(s) = a + s b with the
     largest s in [0, 1] that meets every bound. Where even a is out of range no s helps:
-    those fall back to `limit_controls` of the whole command. Returns the limited controls
-    and whether each was changed.
+    those fall back to `limit_controls` of the whole command, as do the points outside
+    `keep` (B,) bool, where given. Returns the limited controls and whether each was
+    changed.
     """
-    out, changed, fits = _scale_feedback(ctrl, held, ctrlrange)
-    if not fits.all():
-        ranges = np.broadcast_to(ctrlrange, (*ctrl.shape, 2))
-        whole, whole_changed = limit_controls(ctrl[~fits], ranges[~fits])
-        out[~fits], changed[~fits] = whole, whole_changed
-    return out, changed
-
-
-def _scale_feedback(ctrl, held, ctrlrange) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """limit_with_drift's scaling of the feedback, and where the held part fits at all
-    (elsewhere its result is void)."""
     a, lo, hi = columns(held), columns(ctrlrange[..., 0]), columns(ctrlrange[..., 1])
     b = [xi - ai for xi, ai in zip(columns(ctrl), a)]
     room = np.full(len(ctrl), np.inf)
@@ -134,7 +124,13 @@ def _scale_feedback(ctrl, held, ctrlrange) -> tuple[np.ndarray, np.ndarray, np.n
             fits &= (ai >= low) & (ai <= high)
     scale = np.clip(room, 0.0, 1.0)
     out = np.stack([ai + scale * bi for ai, bi in zip(a, b)], axis=-1)
-    return out, scale < 1.0, fits
+    changed = scale < 1.0
+    kept = fits if keep is None else fits & keep
+    if not kept.all():  # the whole batch at once: it costs less than gathering the rest
+        whole, whole_changed = limit_controls(ctrl, ctrlrange)
+        out = np.where(kept[:, None], out, whole)
+        changed = np.where(kept, changed, whole_changed)
+    return out, changed
 
 
 def limit_command(
@@ -163,14 +159,12 @@ def limit_command(
     if not out.any():
         return command
     drift = row_any(f != 0)
-    kept = np.zeros(len(command), dtype=bool)  # limited keeping the drift's cancellation
     if (out & drift).any():
         held = bmv(G, pinv_mv(J, -f)) + c
-        limited, _, fits = _scale_feedback(command, held, ctrlrange)
-        kept = drift & fits
-    if (out & ~kept).any():  # the rest, as limit_with_drift's fallback: scaled whole
-        whole = limit_controls(command, ctrlrange)[0]
-        limited = whole if not kept.any() else np.where(kept[:, None], limited, whole)
+        # out of range without drift: scaled whole (the points in range are left as they are)
+        limited = limit_with_drift(command, held, ctrlrange, keep=drift | ~out)[0]
+    else:
+        limited = limit_controls(command, ctrlrange)[0]
     return np.where(out[:, None], limited, command)
 
 
