@@ -21,14 +21,14 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from functools import reduce
 
 import numpy as np
 from tqdm import tqdm
 
 from nsa.control import BaseController, InputLimits
-from nsa.control.linalg import bmv, columns, pinv_mv, row_all, row_any, row_sum
+from nsa.control.linalg import bmv, row_all, row_any, row_sum
 from nsa.gl import import_mujoco
+from nsa.limits import actuator_ranges, at_bound, bound_margins, limit_command
 from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
 from nsa.sensing import Sensing
@@ -68,127 +68,6 @@ def checked_command(controller: BaseController, e, J, f, limits, m: int, inputs)
             f"(points, inputs {', '.join(inputs)})"
         )
     return u, events
-
-
-def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Bring each command vector (B, nu) into the actuators' ranges: ctrlrange (nu, 2), or
-    (B, nu, 2), one per simulation, where the admissible controls depend on the state
-    (`System.control_range`).
-
-    The command is scaled down as a whole, which keeps its direction where per-actuator
-    clipping would change it, by the largest scale s <= 1 that meets every bound the
-    command heads towards. A component that no scale s >= 0 can bring into range (a
-    reverse command to a one-way thruster with range [0, hi], or one below a positive
-    lower bound) takes no part in the scale and is clipped alone, so that it neither
-    zeroes the rest nor leaves its range. With zero inside every range this is the plain
-    common scaling. Returns the limited controls and whether each was changed. It runs
-    actuator by actuator (linalg.columns), as do the limits below.
-    """
-    x, lo, hi = columns(ctrl), columns(ctrlrange[..., 0]), columns(ctrlrange[..., 1])
-    scale = np.ones(len(ctrl))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for xi, low, high in zip(x, lo, hi):
-            # s * x in [low, high] <=> s in [first, last] (for x != 0)
-            up, down, to_high, to_low = xi > 0, xi < 0, high / xi, low / xi
-            last = np.where(up, to_high, np.where(down, to_low, np.inf))
-            first = np.where(up, to_low, np.where(down, to_high, -np.inf))
-            reachable = (last > 0) & (first <= 1)
-            scale = np.minimum(scale, np.where(reachable, last, np.inf))
-    out = np.stack([np.clip(xi * scale, low, high) for xi, low, high in zip(x, lo, hi)], axis=-1)
-    return out, (scale < 1.0) | row_any(out != ctrl)
-
-
-def limit_with_drift(
-    ctrl: np.ndarray, held: np.ndarray, ctrlrange: np.ndarray, keep: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Bring each command (B, nu) into range keeping its drift-cancelling part `held`.
-
-    The command is ctrl = a + b with a = `held`, the controls of the feed-forward input
-    -J+ f (and the inner loop's offset c), and b the feedback part. Scaling the whole of
-    ctrl would scale a too, which then stops cancelling the drift (docs/method.md,
-    "Limits under drift"); instead the feedback is scaled, ctrl(s) = a + s b with the
-    largest s in [0, 1] that meets every bound. Where even a is out of range no s helps:
-    those fall back to `limit_controls` of the whole command, as do the points outside
-    `keep` (B,) bool, where given. Returns the limited controls and whether each was
-    changed.
-    """
-    a, lo, hi = columns(held), columns(ctrlrange[..., 0]), columns(ctrlrange[..., 1])
-    b = [xi - ai for xi, ai in zip(columns(ctrl), a)]
-    room = np.full(len(ctrl), np.inf)
-    fits = np.ones(len(ctrl), dtype=bool)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for ai, bi, low, high in zip(a, b, lo, hi):
-            room = np.minimum(
-                room, np.where(bi > 0, (high - ai) / bi, np.where(bi < 0, (low - ai) / bi, np.inf))
-            )
-            fits &= (ai >= low) & (ai <= high)
-    scale = np.clip(room, 0.0, 1.0)
-    out = np.stack([ai + scale * bi for ai, bi in zip(a, b)], axis=-1)
-    changed = scale < 1.0
-    kept = fits if keep is None else fits & keep
-    if not kept.all():  # the whole batch at once: it costs less than gathering the rest
-        whole, whole_changed = limit_controls(ctrl, ctrlrange)
-        out = np.where(kept[:, None], out, whole)
-        changed = np.where(kept, changed, whole_changed)
-    return out, changed
-
-
-def limit_command(
-    command: np.ndarray,
-    ctrlrange: np.ndarray,
-    limiting: str,
-    G: np.ndarray,
-    c: np.ndarray,
-    J: np.ndarray,
-    f: np.ndarray,
-) -> np.ndarray:
-    """The controls (B, nu) of `command` = G u + c brought into ctrlrange (nu, 2) or
-    (B, nu, 2): clipped per actuator (`limiting="clip"`), or scaled, as a whole where the
-    point has no drift (limit_controls) and keeping the drift's cancellation where it has
-    (limit_with_drift, whose held part is the controls of the feed-forward input -J+ f).
-    A command already in range is left as it is (and where none is out, nothing is
-    computed), and each point is limited by its own drift alone, whatever points share
-    its batch. Each way runs on the whole batch where any point needs it, which costs
-    less than gathering the points that do."""
-    lo, hi = ctrlrange[..., 0], ctrlrange[..., 1]
-    if limiting == "clip":
-        return np.clip(command, lo, hi)
-    per_actuator = zip(columns(command), columns(lo), columns(hi))
-    inside = [(x >= low) & (x <= high) for x, low, high in per_actuator]
-    out = ~reduce(np.logical_and, inside)  # NaN is out of range too
-    if not out.any():
-        return command
-    drift = row_any(f != 0)
-    if (out & drift).any():
-        held = bmv(G, pinv_mv(J, -f)) + c
-        # out of range without drift: scaled whole (the points in range are left as they are)
-        limited = limit_with_drift(command, held, ctrlrange, keep=drift | ~out)[0]
-    else:
-        limited = limit_controls(command, ctrlrange)[0]
-    return np.where(out[:, None], limited, command)
-
-
-def bound_margins(bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The bounds (nu, 2) or (B, nu, 2) brought in by a rounding slack, lower and upper:
-    a value at or beyond one of them is at its bound (at_bound)."""
-    slack = 1e-9 * (1.0 + np.abs(np.where(np.isfinite(bounds), bounds, 0.0)))
-    return bounds[..., 0] + slack[..., 0], bounds[..., 1] - slack[..., 1]
-
-
-def at_bound(value: np.ndarray, margins: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """(B,) whether any component of value (B, nu) sits on (or beyond) its bound, given
-    the bounds' margins (bound_margins)."""
-    per_actuator = zip(columns(value), columns(margins[0]), columns(margins[1]))
-    return reduce(np.logical_or, [(x <= low) | (x >= high) for x, low, high in per_actuator])
-
-
-def actuator_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
-    """The control and force ranges (nu, 2) of every actuator, +-inf where unlimited."""
-    free = np.array([-np.inf, np.inf])
-    return (
-        np.where(model.actuator_ctrllimited[:, None], model.actuator_ctrlrange, free),
-        np.where(model.actuator_forcelimited[:, None], model.actuator_forcerange, free),
-    )
 
 
 class Failures:

@@ -41,7 +41,7 @@ from dm_env import specs
 from nsa.control.linalg import bmv
 from nsa.gl import import_mujoco
 from nsa.grid import Axis
-from nsa.rollout import limit_command
+from nsa.limits import limit_command
 from nsa.spec import Benchmark, benchmark_files, benchmark_path, load_benchmark
 from nsa.systems import SYSTEMS, System, get_system, single
 

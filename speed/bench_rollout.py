@@ -44,7 +44,8 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from nsa.rollout import default_lanes, limit_controls, rollout
+from nsa.limits import limit_controls
+from nsa.rollout import default_lanes, rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.suite import SingleSim
 from nsa.systems import get_system, single

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from nsa.control import NSA
+from nsa.limits import limit_controls
 from nsa.metrics import Tracker
-from nsa.rollout import limit_controls, rollout
+from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import get_system, single, so3
 from nsa.systems.base import System

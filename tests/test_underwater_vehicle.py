@@ -8,7 +8,8 @@ import pytest
 
 from nsa.control import IKC
 from nsa.errors import SpecError
-from nsa.rollout import limit_command, limit_controls, limit_with_drift, rollout
+from nsa.limits import limit_command, limit_controls, limit_with_drift
+from nsa.rollout import rollout
 from nsa.spec import benchmark_files, default_benchmark, load_benchmark
 from nsa.systems import UnderwaterVehicle
 from nsa.systems.underwater_heave import UnderwaterHeave

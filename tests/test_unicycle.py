@@ -5,7 +5,8 @@ import mujoco.batch
 import numpy as np
 import pytest
 
-from nsa.rollout import limit_controls, rollout
+from nsa.limits import limit_controls
+from nsa.rollout import rollout
 from nsa.spec import default_benchmark
 from nsa.sweep import null_line_distance
 from nsa.systems import Unicycle, get_system, single

@@ -1,0 +1,194 @@
+"""Bringing commands into the actuators' ranges, and telling where they sit at a bound.
+
+The runner limits every command of every point at every control step. The ways of doing
+it differ point by point (in range or not, with drift or without, a feed-forward that fits
+or not), which numpy can only express as every way computed for the whole batch and one
+picked per point: some hundred calls a step. So the scaling runs as one compiled loop
+over the points (`_limit_rows`, numba), each point taking its own branch. Its arithmetic
+is numpy's, operation for operation and NaN for NaN, so that a limited command is the same
+bits either way (tests/test_limits.py checks it against the written-out numpy).
+"""
+
+from __future__ import annotations
+
+from functools import reduce
+
+import numba
+import numpy as np
+
+from nsa.control.linalg import bmv, columns, pinv_mv, row_any
+from nsa.gl import import_mujoco
+
+mujoco = import_mujoco()
+
+
+def actuator_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """The control and force ranges (nu, 2) of every actuator, +-inf where unlimited."""
+    free = np.array([-np.inf, np.inf])
+    return (
+        np.where(model.actuator_ctrllimited[:, None], model.actuator_ctrlrange, free),
+        np.where(model.actuator_forcelimited[:, None], model.actuator_forcerange, free),
+    )
+
+
+@numba.njit(cache=True)
+def _scale_whole(x, lo, hi, out, p) -> bool:
+    """Command p of x (B, nu) scaled by the largest s <= 1 that meets every bound it heads
+    towards, then clipped (limit_controls), into out[p]; whether it changed. Rows are
+    indexed, not sliced: a slice per point costs more than the arithmetic."""
+    scale = 1.0
+    for i in range(x.shape[1]):
+        # s * x in [lo, hi] <=> s in [first, last] (for x != 0)
+        if x[p, i] > 0:
+            last, first = hi[p, i] / x[p, i], lo[p, i] / x[p, i]
+        elif x[p, i] < 0:
+            last, first = lo[p, i] / x[p, i], hi[p, i] / x[p, i]
+        else:
+            last, first = np.inf, -np.inf
+        if last > 0 and first <= 1 and last < scale:  # else no s >= 0 helps: clipped alone
+            scale = last
+    changed = scale < 1.0
+    for i in range(x.shape[1]):
+        v = x[p, i] * scale
+        if not (v != v or v > lo[p, i]):  # np.clip's max then min, NaN kept, zeros' signs
+            v = lo[p, i]  # as numpy's (array bounds)
+        if not (v != v or v < hi[p, i]):
+            v = hi[p, i]
+        out[p, i] = v
+        changed |= v != x[p, i]
+    return changed
+
+
+@numba.njit(cache=True)
+def _scale_feedback(x, a, lo, hi, out, p) -> bool:
+    """Command p of x = a + b with its feed-forward a in range: a + s b with the largest
+    s in [0, 1] that meets every bound (limit_with_drift), into out[p]; whether s < 1."""
+    room = np.inf
+    for i in range(x.shape[1]):
+        b = x[p, i] - a[p, i]
+        if b > 0:
+            r = (hi[p, i] - a[p, i]) / b
+        elif b < 0:
+            r = (lo[p, i] - a[p, i]) / b
+        else:
+            r = np.inf
+        if room == room and not room < r:  # np.minimum: a NaN wins, and stays
+            room = r
+    s = room
+    if s < 0.0:  # np.clip: NaN stays NaN
+        s = 0.0
+    elif s > 1.0:
+        s = 1.0
+    for i in range(x.shape[1]):
+        out[p, i] = a[p, i] + s * (x[p, i] - a[p, i])
+    return s < 1.0
+
+
+@numba.njit(cache=True)
+def _limit_rows(x, lo, hi, held, keep, out, changed) -> None:
+    """Every command x[p] (B, nu) into [lo[p], hi[p]]: left as it is where it is in range;
+    else its feedback scaled where keep[p] and its feed-forward held[p] fits; else scaled
+    whole. Writes out (B, nu) and changed (B,)."""
+    for p in range(x.shape[0]):
+        inside, fits = True, keep[p]
+        for i in range(x.shape[1]):
+            inside &= x[p, i] >= lo[p, i] and x[p, i] <= hi[p, i]  # NaN is out of range
+            fits &= held[p, i] >= lo[p, i] and held[p, i] <= hi[p, i]
+        if inside:
+            for i in range(x.shape[1]):
+                out[p, i] = x[p, i]
+            changed[p] = False
+        elif fits:
+            changed[p] = _scale_feedback(x, held, lo, hi, out, p)
+        else:
+            changed[p] = _scale_whole(x, lo, hi, out, p)
+
+
+def _limit(ctrl, ctrlrange, held, keep) -> tuple[np.ndarray, np.ndarray]:
+    # contiguous x and held, strided bounds: one compiled signature serves every caller
+    ctrl = np.ascontiguousarray(ctrl, dtype=float)
+    held = np.ascontiguousarray(np.broadcast_to(held, ctrl.shape), dtype=float)
+    ctrlrange = np.asarray(ctrlrange, dtype=float)
+    lo, hi = (np.broadcast_to(ctrlrange[..., k], ctrl.shape) for k in (0, 1))
+    out, changed = np.empty_like(ctrl), np.empty(len(ctrl), dtype=bool)
+    _limit_rows(ctrl, lo, hi, held, keep, out, changed)
+    return out, changed
+
+
+def limit_controls(ctrl: np.ndarray, ctrlrange: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bring each command vector (B, nu) into the actuators' ranges: ctrlrange (nu, 2), or
+    (B, nu, 2), one per simulation, where the admissible controls depend on the state
+    (`System.control_range`).
+
+    The command is scaled down as a whole, which keeps its direction where per-actuator
+    clipping would change it, by the largest scale s <= 1 that meets every bound the
+    command heads towards. A component that no scale s >= 0 can bring into range (a
+    reverse command to a one-way thruster with range [0, hi], or one below a positive
+    lower bound) takes no part in the scale and is clipped alone, so that it neither
+    zeroes the rest nor leaves its range. With zero inside every range this is the plain
+    common scaling. A command in range is left as it is. Returns the limited controls and
+    whether each was changed.
+    """
+    return _limit(ctrl, ctrlrange, ctrl, np.zeros(len(ctrl), dtype=bool))
+
+
+def limit_with_drift(
+    ctrl: np.ndarray, held: np.ndarray, ctrlrange: np.ndarray, keep: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bring each command (B, nu) into range keeping its drift-cancelling part `held`.
+
+    The command is ctrl = a + b with a = `held`, the controls of the feed-forward input
+    -J+ f (and the inner loop's offset c), and b the feedback part. Scaling the whole of
+    ctrl would scale a too, which then stops cancelling the drift (docs/method.md,
+    "Limits under drift"); instead the feedback is scaled, ctrl(s) = a + s b with the
+    largest s in [0, 1] that meets every bound. Where even a is out of range no s helps:
+    those fall back to `limit_controls` of the whole command, as do the points outside
+    `keep` (B,) bool, where given. A command in range is left as it is. Returns the
+    limited controls and whether each was changed.
+    """
+    keep = np.ones(len(ctrl), dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
+    return _limit(ctrl, ctrlrange, held, keep)
+
+
+def limit_command(
+    command: np.ndarray,
+    ctrlrange: np.ndarray,
+    limiting: str,
+    G: np.ndarray,
+    c: np.ndarray,
+    J: np.ndarray,
+    f: np.ndarray,
+) -> np.ndarray:
+    """The controls (B, nu) of `command` = G u + c brought into ctrlrange (nu, 2) or
+    (B, nu, 2): clipped per actuator (`limiting="clip"`), or scaled, as a whole where the
+    point has no drift (limit_controls) and keeping the drift's cancellation where it has
+    (limit_with_drift, whose held part is the controls of the feed-forward input -J+ f).
+    A command already in range is left as it is, and each point is limited by its own
+    drift alone, whatever points share its batch. The feed-forward is computed only where
+    some point out of range has drift, for the whole batch: that costs less than
+    gathering the points that need it."""
+    lo, hi = ctrlrange[..., 0], ctrlrange[..., 1]
+    if limiting == "clip":
+        return np.clip(command, lo, hi)
+    per_actuator = zip(columns(command), columns(lo), columns(hi))
+    out = ~reduce(np.logical_and, [(x >= low) & (x <= high) for x, low, high in per_actuator])
+    if not out.any():
+        return command
+    drift = row_any(f != 0)
+    if (out & drift).any():
+        return limit_with_drift(command, bmv(G, pinv_mv(J, -f)) + c, ctrlrange, keep=drift)[0]
+    return limit_controls(command, ctrlrange)[0]
+
+
+def bound_margins(bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds (nu, 2) or (B, nu, 2) brought in by a rounding slack, lower and upper:
+    a value at or beyond one of them is at its bound (at_bound)."""
+    slack = 1e-9 * (1.0 + np.abs(np.where(np.isfinite(bounds), bounds, 0.0)))
+    return bounds[..., 0] + slack[..., 0], bounds[..., 1] - slack[..., 1]
+
+
+def at_bound(value: np.ndarray, margins: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(B,) whether any component of value (B, nu) sits on (or beyond) its bound, given
+    the bounds' margins (bound_margins)."""
+    per_actuator = zip(columns(value), columns(margins[0]), columns(margins[1]))
+    return reduce(np.logical_or, [(x <= low) | (x >= high) for x, low, high in per_actuator])
