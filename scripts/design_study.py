@@ -40,7 +40,7 @@ class Variant(NSA):
 
     def command(self, e, J, f, limits=None):
         lam, J_pinv = self.lam(e), left_pinv(J)
-        t = null_direction(J, J_pinv)
+        t = null_direction(J)
         if self.t_rule == "fixed":
             t = t * np.sign(np.einsum("bi,bi->b", t, np.cross(J[:, :, 0], J[:, :, 1])))[:, None]
             c = np.cross(lam, t)
@@ -50,7 +50,7 @@ class Variant(NSA):
                 / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), 1e-300)
             )
         else:
-            term = avoidance_term(lam, t, J, J_pinv, self.orient_band, self.switch_angle)
+            term = avoidance_term(lam, t, J, self.orient_band, self.switch_angle)
             if self.t_rule == "opposite":
                 term = -term
         if self.gamma == "constant":

@@ -10,7 +10,7 @@ space trap, but a descent that needs more tail travel than the range has left.
 
 import numpy as np
 
-from nsa.control.linalg import left_pinv, null_direction
+from nsa.control.linalg import null_direction
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import get_system
@@ -26,7 +26,7 @@ for label, controller in bench.build_controllers().items():
         if k == steps:
             o = robot.observe(batch)
             lam = np.asarray(controller.K) * robot.error(np.zeros(3), o.x)
-            t = null_direction(o.J, left_pinv(o.J))
+            t = null_direction(o.J)
             end["cos"] = np.abs(np.einsum("bi,bi->b", t, lam)) / np.linalg.norm(lam, axis=1)
             q = batch.qpos[:, robot.stops.qpos]
             lo, hi = robot.stops.range.T

@@ -74,11 +74,10 @@ def random_case(request):
 
 def term_of(nsa, lam, J, t=None):
     """NSA's avoidance term for lambda and J, in nsa's own form."""
-    J_pinv = left_pinv(J)
-    t = null_direction(J, J_pinv) if t is None else t
+    t = null_direction(J) if t is None else t
     omega = nsa.skew_form(*J.shape[-2:])
     table = nsa.table(J.shape[-2])
-    return avoidance_term(lam, t, J, J_pinv, nsa.orient_band, nsa.switch_angle, 1.0, omega, table)
+    return avoidance_term(lam, t, J, nsa.orient_band, nsa.switch_angle, 1.0, omega, table)
 
 
 @pytest.mark.parametrize("k", range(1, 11))
@@ -110,7 +109,7 @@ def test_row_reductions_are_numpys_to_the_bit(lead, k):
 
 def test_null_direction_is_last_left_singular_vector(random_case):
     J, _, _ = random_case
-    t = null_direction(J, left_pinv(J))
+    t = null_direction(J)
     U = np.linalg.svd(J)[0]
     np.testing.assert_allclose(np.abs(np.einsum("bi,bi->b", t, U[:, :, -1])), 1.0, atol=1e-9)
 
@@ -207,7 +206,7 @@ def test_drift_in_range_is_cancelled(random_case):
 def test_sign_of_t_does_not_change_the_command(random_case):
     J, e, nsa = random_case
     lam = nsa.lam(e)
-    t = null_direction(J, left_pinv(J))
+    t = null_direction(J)
     flip = RNG.choice([-1.0, 1.0], size=(B, 1))
     a, b = term_of(nsa, lam, J, t), term_of(nsa, lam, J, flip * t)
     assert np.abs(a).max() > 0.1
@@ -239,7 +238,7 @@ def test_escape_switch_is_lyapunov_neutral_inside_the_cone():
     at lambda || t, the NSA term does no work on V: Vdot is IKC's -kK |P lambda|^2."""
     J = RNG.normal(size=(B, 3, 2))
     J_pinv = left_pinv(J)
-    t = null_direction(J, J_pinv)
+    t = null_direction(J)
     P = J @ J_pinv
     a = MAX_SWITCH_ANGLE
     inside = bmv(P, RNG.normal(size=(B, 3)))  # a direction in range(J), of random length
@@ -254,7 +253,7 @@ def test_escape_switch_is_lyapunov_neutral_inside_the_cone():
     vdot = -bdot(lam, bmv(J, nsa.command(lam, J, np.zeros_like(lam))))
     expected = -nsa.kK * np.linalg.norm(bmv(P, lam), axis=1) ** 2
     np.testing.assert_allclose(vdot, expected, atol=1e-9)
-    term = avoidance_term(lam, t, J, J_pinv, nsa.orient_band, a)
+    term = avoidance_term(lam, t, J, nsa.orient_band, a)
     np.testing.assert_allclose(np.linalg.norm(term, axis=1), np.linalg.norm(lam, axis=1))
 
 
@@ -264,7 +263,7 @@ def test_drift_outside_range_gives_the_stated_lyapunov_derivative(random_case):
     J, e, nsa = random_case
     f = RNG.normal(size=e.shape)
     J_pinv = left_pinv(J)
-    t, lam = null_direction(J, J_pinv), nsa.lam(e)
+    t, lam = null_direction(J), nsa.lam(e)
     expected = -nsa.kK * np.linalg.norm(bmv(J @ J_pinv, lam), axis=1) ** 2 - bdot(t, lam) * bdot(
         t, f
     )
@@ -278,8 +277,7 @@ def test_gamma_law_is_pinned():
     """gamma w = |lambda| sat(t^T lambda / (delta |lambda|)) (lambda x t) / |lambda x t|,
     written out independently of the implementation: a sign-only or constant gamma fails."""
     J = RNG.normal(size=(B, 3, 2))
-    J_pinv = left_pinv(J)
-    t = null_direction(J, J_pinv)
+    t = null_direction(J)
     lam = RNG.normal(size=(B, 3)) * RNG.uniform(0.01, 5.0, size=(B, 1))
     delta = 0.1
     norm = np.linalg.norm(lam, axis=1, keepdims=True)
@@ -288,7 +286,7 @@ def test_gamma_law_is_pinned():
     expected = norm * sat * lxt / np.linalg.norm(lxt, axis=1, keepdims=True)
     assert (np.abs(sat) < 1).mean() > 0.05 and (np.abs(sat) == 1).mean() > 0.5  # both regimes
     np.testing.assert_allclose(
-        avoidance_term(lam, t, J, J_pinv, delta, 1e-9), expected, rtol=1e-10, atol=1e-12
+        avoidance_term(lam, t, J, delta, 1e-9), expected, rtol=1e-10, atol=1e-12
     )
 
 
@@ -321,9 +319,7 @@ def test_orientation_towards_lambda_is_what_converges():
 
     def opposite(e, J, f):
         lam, J_pinv = nsa.lam(e), left_pinv(J)
-        term = avoidance_term(
-            lam, null_direction(J, J_pinv), J, J_pinv, nsa.orient_band, nsa.switch_angle
-        )
+        term = avoidance_term(lam, null_direction(J), J, nsa.orient_band, nsa.switch_angle)
         return bmv(J_pinv, nsa.kK * lam - nsa.kN * term - f)
 
     assert converged_from(nsa.command, x0) == 1.0
@@ -422,7 +418,7 @@ def test_skew_matrix_identities(n):
     """S = J Omega J^T is skew, J J+ S = S, S t = 0, lambda^T S lambda = 0 (eqs 3-9)."""
     J = RNG.normal(size=(B, n, n - 1))
     J_pinv = left_pinv(J)
-    t = null_direction(J, J_pinv)
+    t = null_direction(J)
     omega = NSA(K=(1.0,) * n, form="skew").skew_form(n, n - 1)
     S = J @ omega @ np.swapaxes(J, 1, 2)
     lam = RNG.normal(size=(B, n))
@@ -438,8 +434,7 @@ def test_skew_matrix_identities(n):
 def test_skew_form_is_the_cross_product_in_3d():
     """s S lambda / |S lambda| = (lambda x t) / |lambda x t| exactly, and so the terms."""
     J = RNG.normal(size=(B, 3, 2))
-    J_pinv = left_pinv(J)
-    t = null_direction(J, J_pinv) * RNG.choice([-1.0, 1.0], size=(B, 1))
+    t = null_direction(J) * RNG.choice([-1.0, 1.0], size=(B, 1))
     lam = RNG.normal(size=(B, 3)) * RNG.uniform(0.01, 3.0, size=(B, 1))
     d, _ = skew_direction(lam, t, J, skew_input_form(((0, 1),), 2))
     lxt = np.cross(lam, t)
@@ -461,7 +456,7 @@ def test_skew_form_is_the_cross_product_in_3d():
 def test_skew_direction_nonzero_off_the_trap_for_even_m(n):
     """For even m Omega is invertible: S lambda = 0 only where P lambda = 0."""
     J = RNG.normal(size=(B, n, n - 1))
-    t = null_direction(J, left_pinv(J))
+    t = null_direction(J)
     lam = RNG.normal(size=(B, n))
     lam_range = lam - bdot(lam, t)[:, None] * t
     d, _ = skew_direction(lam, t, J, NSA(K=(1.0,) * n, form="skew").skew_form(n, n - 1))
@@ -479,7 +474,7 @@ def test_skew_where_j_lambda_in_ker_omega():
     n = 4
     J = RNG.normal(size=(B, n, 3))
     J_pinv = left_pinv(J)
-    t = null_direction(J, J_pinv)
+    t = null_direction(J)
     nsa = NSA(K=(1.0,) * n, kK=0.7, kN=3.0, form="skew", skew_pairs=[[0, 2]])
     omega = nsa.skew_form(n, 3)
     # J^T lambda = c e_1 (input 1, the unpaired one): lambda = a t + J (J^T J)^-1 c e_1
@@ -506,8 +501,7 @@ def test_skew_escape_acts_through_the_paired_inputs(n):
     """At lambda || t the escape direction lies in range(S) (the paired inputs' columns),
     in range(J), orthogonal to lambda: the skew term can act once lambda has left."""
     J = RNG.normal(size=(50, n, n - 1))
-    J_pinv = left_pinv(J)
-    t = null_direction(J, J_pinv)
+    t = null_direction(J)
     nsa = NSA(K=(1.0,) * n, form="skew", skew_pairs=[[0, 2]])
     omega = nsa.skew_form(n, n - 1)
     lam = t * RNG.uniform(0.5, 2.0, size=(50, 1))

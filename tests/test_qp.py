@@ -50,7 +50,7 @@ def test_the_batched_solution_is_clarabels():
     f = RNG.normal(size=e.shape) * 0.05
     qp = NSAQP(**GAINS)
     u, events = qp.command(e, J, f, lim)
-    lam, _, r = qp.target_rate(e, J, f)
+    lam, r = qp.target_rate(e, J, f)
     J_pinv = left_pinv(J)
     A, b = limit_rows(lim)
     for i in np.flatnonzero(~events["qp_fallback"])[:25]:

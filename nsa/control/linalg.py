@@ -6,6 +6,8 @@ from functools import reduce
 
 import numpy as np
 
+from nsa.control.gram import gram_solve, null_rows
+
 # Reductions over a short last axis, written out column by column. numpy runs a reduction
 # along a short contiguous axis through a slow inner loop: on (2000, 3), a.sum(-1),
 # norm(axis=-1) and mask.any(-1) cost 30-40 us against 3-6 us for the column operations,
@@ -67,10 +69,10 @@ def left_pinv(J: np.ndarray) -> np.ndarray:
     """J+ = (J^T J)^-1 J^T, the left pseudoinverse, (B, m, n).
 
     Where a J of the batch is rank-deficient, its J+ is NaN: that point's command is then
-    not finite, and the rollout marks it failed while the rest of the batch goes on
-    (np.linalg.solve alone would raise for the whole batch). Two or three inputs, the
-    common cases, take the inverse of J^T J written out (_gram_inverse): batched solve and
-    matmul on stacks of tiny matrices cost several times as much (speed/bench_rollout.py).
+    not finite, and the rollout marks it failed while the rest of the batch goes on. Two or
+    three inputs, the common cases, take the inverse of J^T J written out (_gram_inverse);
+    more take a compiled Cholesky solve per point (gram.gram_solve): batched solve and matmul
+    on stacks of small matrices cost several times either (speed/bench_rollout.py).
     """
     n, m = J.shape[-2:]
     if m in (2, 3):
@@ -81,26 +83,22 @@ def left_pinv(J: np.ndarray) -> np.ndarray:
             for i in range(n):
                 out[..., k, i] = _dot(w, [col[j][i] for j in range(m)])
         return out
-    JT = np.swapaxes(J, -1, -2)
-    G = JT @ J
-    try:
-        return np.linalg.solve(G, JT)
-    except np.linalg.LinAlgError:  # rare: only when some G is exactly singular
-        s = np.linalg.svd(G, compute_uv=False)
-        singular = ~(s[..., -1] > s[..., 0] * np.finfo(float).eps * G.shape[-1])
-        G = np.where(singular[..., None, None], np.eye(G.shape[-1]), G)
-        out = np.linalg.solve(G, JT)
-        out[singular] = np.nan
-        return out
+    J = np.ascontiguousarray(J, dtype=float)
+    out = np.empty((len(J), m, n))
+    gram_solve(J, np.ascontiguousarray(np.swapaxes(J, -1, -2)), out)
+    return out
 
 
 def pinv_mv(J: np.ndarray, x: np.ndarray) -> np.ndarray:
     """J+ x (B, m) for x (B, n): the least-squares input of J u = x, NaN where J is
-    rank-deficient (as left_pinv). For two or three inputs without forming J+: (J^T J)^-1
-    applied to the m inner products J^T x."""
+    rank-deficient (as left_pinv), without forming J+: (J^T J)^-1 applied to the m inner
+    products J^T x."""
     m = J.shape[-1]
     if m not in (2, 3):
-        return bmv(left_pinv(J), x)
+        J = np.ascontiguousarray(J, dtype=float)
+        out = np.empty((len(J), m, 1))
+        gram_solve(J, np.einsum("bji,bj->bi", J, x)[:, :, None], out)
+        return out[:, :, 0]
     col, adj, inv_det = _gram_inverse(J)
     v = [_dot(c, columns(x)) for c in col]  # J^T x
     return np.stack([_dot(adj[k], v) * inv_det for k in range(m)], axis=-1)
@@ -212,15 +210,15 @@ def det_with(J: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.linalg.det(np.concatenate([J, t[..., None]], axis=-1))
 
 
-def null_direction(J: np.ndarray, J_pinv: np.ndarray | None = None) -> np.ndarray:
+def null_direction(J: np.ndarray) -> np.ndarray:
     """Unit t (B, n) spanning the null space of J+ (= the left null space of J).
 
     Up to COFACTOR_STATES states it is the cofactor vector, normalised (the cross product
     of J's columns in 3-D): a few products per entry. Beyond, J has rank n - 1, so
     I - J J+ = t t^T, and t is that projector's largest column, normalised: the last
-    left-singular vector of J up to sign, without an SVD per step. `J_pinv`: J's
-    left_pinv where the caller has it (computed here where needed). The sign is arbitrary
-    here; the controllers are built so that it does not matter. NaN where J is singular.
+    left-singular vector of J up to sign, without an SVD per step, and without forming
+    J+ (gram.null_rows). The sign is arbitrary here; the controllers are built so that it does
+    not matter. NaN where J is singular.
     """
     n = J.shape[-2]
     if J.shape[-1] != n - 1:
@@ -229,7 +227,9 @@ def null_direction(J: np.ndarray, J_pinv: np.ndarray | None = None) -> np.ndarra
         c = cofactor_vector(J)
         with np.errstate(divide="ignore", invalid="ignore"):  # NaN for a singular J
             return c / row_norm(c)[..., None]
-    return largest_column(np.eye(n) - J @ (left_pinv(J) if J_pinv is None else J_pinv))
+    out = np.empty(J.shape[:-1])
+    null_rows(np.ascontiguousarray(J, dtype=float), out)
+    return out
 
 
 def largest_column(P: np.ndarray) -> np.ndarray:

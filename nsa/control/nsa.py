@@ -31,7 +31,6 @@ import numpy as np
 
 from nsa.control.base import Controller
 from nsa.control.linalg import (
-    COFACTOR_STATES,
     OCTONION,
     bdot,
     bmv,
@@ -178,7 +177,6 @@ def avoidance_term(
     lam,
     t,
     J,
-    J_pinv,
     orient_band: float,
     switch_angle: float,
     orientation: float = 1.0,
@@ -189,9 +187,7 @@ def avoidance_term(
     t oriented towards lambda (orientation = 1) or away from it (-1). w is (lambda x t)
     normalised, or, given Omega (m, m), the skew form s S lambda normalised
     (`skew_direction`; the same in 3-D). `table`: the 7-D cross product's structure
-    constants (`cross_table`; default the octonions' in the state's own order). `J_pinv`:
-    J's left_pinv where the caller has it; None computes it where it is needed, for the
-    trapped points only.
+    constants (`cross_table`; default the octonions' in the state's own order).
 
     Where lambda is within `switch_angle` of the null line, |P lambda| <= sin(a) |lambda|
     (so lambda x t, of norm |P lambda|, nearly vanishes and w is ill-defined), w switches
@@ -231,7 +227,7 @@ def avoidance_term(
     w = lam_norm[:, None] * w
     if trapped.any():
         Jt = J[trapped]
-        P = Jt @ (left_pinv(Jt) if J_pinv is None else J_pinv[trapped])
+        P = Jt @ left_pinv(Jt)  # the trapped points only: rare
         Q = range_projector(J[trapped], omega) if paired else None
         esc = escape_direction(P, lam_range[trapped], Q)
         w[trapped] = reach[trapped, None] * esc  # at the goal, or no null part: zero
@@ -353,30 +349,26 @@ class NSA(Controller):
         return _omega(self.skew_pairs, m)
 
     def target_rate(self, e, J, f):
-        """lambda, J+ where it was formed (else None) and r = kK lambda + kN gamma w - f,
-        the state rate NSA asks J u to make: NSA commands J+ r; NSA-QP tracks r through J
-        under the limits."""
+        """lambda and r = kK lambda + kN gamma w - f, the state rate NSA asks J u to
+        make: NSA commands J+ r; NSA-QP tracks r through J under the limits."""
         lam = self.lam(e)
-        # J+ itself only where t needs it (beyond the written-out cofactors), then shared
-        J_pinv = None if J.shape[-2] <= COFACTOR_STATES else left_pinv(J)
         term = avoidance_term(
             lam,
-            null_direction(J, J_pinv),
+            null_direction(J),
             J,
-            J_pinv,
             self.orient_band,
             self.switch_angle,
             ORIENTATIONS[self.orientation],
             self.skew_form(*J.shape[-2:]),
             self.table(J.shape[-2]),
         )
-        return lam, J_pinv, self.kK * lam + self.kN * term - f
+        return lam, self.kK * lam + self.kN * term - f
 
     def unconstrained(self, e, J, f, limits=None):
         """lambda and NSA's input J+ r, plus, with `range_gain` and a system whose inputs
         move joints with ranges to keep (InputLimits.range_gradient), the range slide."""
-        lam, J_pinv, r = self.target_rate(e, J, f)
-        u = pinv_mv(J, r) if J_pinv is None else bmv(J_pinv, r)
+        lam, r = self.target_rate(e, J, f)
+        u = pinv_mv(J, r)
         grad = None if limits is None or not self.range_gain else limits.range_gradient
         if grad is not None:
             u = u + range_slide(J, lam, self.range_gain * np.asarray(grad))
