@@ -11,12 +11,10 @@ bits either way (tests/test_limits.py checks it against the written-out numpy).
 
 from __future__ import annotations
 
-from functools import reduce
-
 import numba
 import numpy as np
 
-from nsa.control.linalg import bmv, columns, pinv_mv, row_any
+from nsa.control.linalg import bmv, pinv_mv, row_any
 from nsa.gl import import_mujoco
 
 mujoco = import_mujoco()
@@ -104,12 +102,27 @@ def _limit_rows(x, lo, hi, held, keep, out, changed) -> None:
             changed[p] = _scale_whole(x, lo, hi, out, p)
 
 
+@numba.njit(cache=True)
+def _outside_rows(x, lo, hi, out) -> None:
+    """out[p]: whether any x[p, i] is outside [lo[p, i], hi[p, i]] (NaN is)."""
+    for p in range(x.shape[0]):
+        inside = True
+        for i in range(x.shape[1]):
+            inside &= x[p, i] >= lo[p, i] and x[p, i] <= hi[p, i]
+        out[p] = not inside
+
+
+def _rows(x, bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x (B, nu) contiguous and the bounds (nu, 2) or (B, nu, 2) as lo, hi (B, nu),
+    strided: one compiled signature serves every caller."""
+    x = np.ascontiguousarray(x, dtype=float)
+    bounds = np.asarray(bounds, dtype=float)
+    return (x, *(np.broadcast_to(bounds[..., k], x.shape) for k in (0, 1)))
+
+
 def _limit(ctrl, ctrlrange, held, keep) -> tuple[np.ndarray, np.ndarray]:
-    # contiguous x and held, strided bounds: one compiled signature serves every caller
-    ctrl = np.ascontiguousarray(ctrl, dtype=float)
+    ctrl, lo, hi = _rows(ctrl, ctrlrange)
     held = np.ascontiguousarray(np.broadcast_to(held, ctrl.shape), dtype=float)
-    ctrlrange = np.asarray(ctrlrange, dtype=float)
-    lo, hi = (np.broadcast_to(ctrlrange[..., k], ctrl.shape) for k in (0, 1))
     out, changed = np.empty_like(ctrl), np.empty(len(ctrl), dtype=bool)
     _limit_rows(ctrl, lo, hi, held, keep, out, changed)
     return out, changed
@@ -167,11 +180,10 @@ def limit_command(
     drift alone, whatever points share its batch. The feed-forward is computed only where
     some point out of range has drift, for the whole batch: that costs less than
     gathering the points that need it."""
-    lo, hi = ctrlrange[..., 0], ctrlrange[..., 1]
     if limiting == "clip":
-        return np.clip(command, lo, hi)
-    per_actuator = zip(columns(command), columns(lo), columns(hi))
-    out = ~reduce(np.logical_and, [(x >= low) & (x <= high) for x, low, high in per_actuator])
+        return np.clip(command, ctrlrange[..., 0], ctrlrange[..., 1])
+    out = np.empty(len(command), dtype=bool)
+    _outside_rows(*_rows(command, ctrlrange), out)
     if not out.any():
         return command
     drift = row_any(f != 0)
@@ -180,15 +192,23 @@ def limit_command(
     return limit_controls(command, ctrlrange)[0]
 
 
-def bound_margins(bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The bounds (nu, 2) or (B, nu, 2) brought in by a rounding slack, lower and upper:
-    a value at or beyond one of them is at its bound (at_bound)."""
-    slack = 1e-9 * (1.0 + np.abs(np.where(np.isfinite(bounds), bounds, 0.0)))
-    return bounds[..., 0] + slack[..., 0], bounds[..., 1] - slack[..., 1]
+@numba.njit(cache=True)
+def _at_bound_rows(x, lo, hi, out) -> None:
+    """out[p]: whether any x[p, i] is at or beyond lo[p, i] or hi[p, i], each bound brought
+    in by the slack 1e-9 (1 + |bound|) (1e-9 for an infinite one)."""
+    for p in range(x.shape[0]):
+        hit = False
+        for i in range(x.shape[1]):
+            low, high = lo[p, i], hi[p, i]
+            low += 1e-9 * (1.0 + abs(low)) if np.isfinite(low) else 1e-9
+            high -= 1e-9 * (1.0 + abs(high)) if np.isfinite(high) else 1e-9
+            hit |= x[p, i] <= low or x[p, i] >= high
+        out[p] = hit
 
 
-def at_bound(value: np.ndarray, margins: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """(B,) whether any component of value (B, nu) sits on (or beyond) its bound, given
-    the bounds' margins (bound_margins)."""
-    per_actuator = zip(columns(value), columns(margins[0]), columns(margins[1]))
-    return reduce(np.logical_or, [(x <= low) | (x >= high) for x, low, high in per_actuator])
+def at_bound(value: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """(B,) whether any component of value (B, nu) sits on (or beyond) its bound, bounds
+    (nu, 2) or (B, nu, 2), up to a rounding slack: what limiting put at a bound counts."""
+    out = np.empty(len(value), dtype=bool)
+    _at_bound_rows(*_rows(value, bounds), out)
+    return out

@@ -28,7 +28,7 @@ from tqdm import tqdm
 from nsa.control import BaseController, InputLimits
 from nsa.control.linalg import bmv, row_all, row_any, row_sum
 from nsa.gl import import_mujoco
-from nsa.limits import actuator_ranges, at_bound, bound_margins, limit_command
+from nsa.limits import actuator_ranges, at_bound, limit_command
 from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
 from nsa.sensing import Sensing
@@ -356,7 +356,6 @@ def _closed_loop(
     per_sim = batch.expanded("actuator_forcerange")  # a swept force limit, if any
     if per_sim is not None:
         force_limit = np.where(model.actuator_forcelimited[:, None], per_sim, force_limit)
-    force_margins = bound_margins(force_limit)  # fixed: once, not every step
     ctrlrange = system.control_range(batch)  # (B, nu, 2), renewed with every command
     warnings = batch.warning[:, :, 1].copy()  # zero after the reset: any is a failure
     failures = Failures(B)
@@ -445,7 +444,7 @@ def _closed_loop(
             command[failures.diverged | scored] = 0.0
             # an actuator at its control bound (where limiting put it, or where the
             # controller chose to be): fixed until the next command
-            ctrl_saturated = at_bound(command, bound_margins(ctrlrange))
+            ctrl_saturated = at_bound(command, ctrlrange)
         ctrl[:] = command
         system.before_step(batch)
         try:
@@ -468,7 +467,7 @@ def _closed_loop(
             alive_ids = np.flatnonzero(~(failures.diverged | scored))
 
         # Saturated: at a control bound, or at a force limit read from the actuators.
-        saturated = ctrl_saturated | at_bound(force, force_margins)
+        saturated = ctrl_saturated | at_bound(force, force_limit)
         stopped = failures.diverged | scored
         power = np.where(stopped, 0.0, row_sum(np.abs(force * velocity)))
         tracker.actuate(saturated & ~stopped, power, None if not scored.any() else ~stopped)
