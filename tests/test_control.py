@@ -114,6 +114,17 @@ def test_null_direction_is_last_left_singular_vector(random_case):
     np.testing.assert_allclose(np.abs(np.einsum("bi,bi->b", t, U[:, :, -1])), 1.0, atol=1e-9)
 
 
+@pytest.mark.parametrize("n", [3, 4, 5, 7])
+def test_null_direction_along_an_axis_is_that_axis(n):
+    """Where t is a coordinate axis (J's row k is zero), every other column of I - J J+ is
+    zero: t must come from the largest column, not any."""
+    J = RNG.normal(size=(B, n, n - 1))
+    k = RNG.integers(n, size=B)
+    J[np.arange(B), k] = 0.0
+    t = null_direction(J)
+    np.testing.assert_allclose(np.abs(t), np.eye(n)[k], atol=1e-12)
+
+
 @pytest.mark.parametrize("n", range(2, 8))
 def test_cofactor_vector_gives_the_determinant_and_the_null_line(n):
     """det [J | t] = t . c for any t, and c is orthogonal to J's columns (written out up
