@@ -13,6 +13,7 @@ PACKAGES = (
     "nsa",
     "mujoco",
     "numpy",
+    "numba",
     "qpsolvers",
     "clarabel",
     "matplotlib",
