@@ -16,6 +16,7 @@ it, the first recorded sample from which every measure stays within its Delta to
 from __future__ import annotations
 
 import math
+from functools import reduce
 
 import numpy as np
 
@@ -64,10 +65,12 @@ class Tracker:
         """Per point, the first sampled time from which every measure stays <= its Delta."""
         if not self.samples:
             return np.full(len(delta), np.nan)
-        m = np.stack(self.samples, axis=1)  # (B, R, M)
-        outside = (m > delta[:, None, :] * (1 + 1e-12)).any(axis=-1)  # (B, R)
-        R = outside.shape[1]
-        last = np.where(outside.any(axis=1), R - 1 - np.argmax(outside[:, ::-1], axis=1), -1)
+        m = np.stack(self.samples)  # (R, B, M): a contiguous copy per sample
+        bound = delta * (1 + 1e-12)
+        # measure by measure: numpy's any over a short last axis is slow (linalg.SHORT_AXIS)
+        outside = reduce(np.logical_or, [m[..., j] > bound[:, j] for j in range(m.shape[-1])])
+        R = len(outside)  # (R, B)
+        last = np.where(outside.any(axis=0), R - 1 - np.argmax(outside[::-1], axis=0), -1)
         first_in = np.minimum(last + 1, R - 1)
         return np.asarray(self.sample_steps, dtype=float)[first_in] * self.dt
 
