@@ -46,6 +46,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 
 from nsa.control.linalg import bmv, inv3
@@ -58,23 +59,6 @@ def bind_fields(batch) -> None:
     """Register the fields this module reads, so the batch's next call fills them."""
     for name in FIELDS:
         batch.bind(name)
-
-
-def _angular_part(inert: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """The angular momentum (3, ...) of spatial inertias `inert` (10, ...), MuJoCo's form
-    [Ixx Iyy Izz Ixy Ixz Iyz, cx cy cz, m] (c = m d), moving with spatial velocities
-    `axis` (6, ...) [w; v]: I_rot w + c x v (mju_mulInertVec). Components first, each a
-    contiguous run over the batch: this entry-by-entry arithmetic then costs a fraction of
-    batched 3 x 6 products of small stacks."""
-    i = inert
-    w0, w1, w2, v0, v1, v2 = axis
-    return np.stack(
-        [
-            i[0] * w0 + i[3] * w1 + i[4] * w2 + (i[7] * v2 - i[8] * v1),
-            i[3] * w0 + i[1] * w1 + i[5] * w2 + (i[8] * v0 - i[6] * v2),
-            i[4] * w0 + i[5] * w1 + i[2] * w2 + (i[6] * v1 - i[7] * v0),
-        ]
-    )
 
 
 @dataclass(frozen=True)
@@ -134,15 +118,40 @@ def angular_momentum_matrix(
     tree is about the same point, the tree's COM, so the inertias add as they are.
     """
     dofs = layout.tree_dofs if dofs is None else np.asarray(dofs)
-    # components first, (10, nb, B): every entry below is a contiguous run over the batch
-    composite = cinert[:, layout.bodies].transpose(2, 1, 0).copy()
-    for k in range(len(layout.bodies) - 1, 0, -1):  # children first: each into its parent
-        composite[:, layout.parent[k]] += composite[:, k]
     body = layout.dof_body[np.searchsorted(layout.tree_dofs, dofs)]
-    axis = cdof[:, dofs].transpose(2, 1, 0).copy()  # (6, k, B)
     A = np.zeros((len(cdof), 3, cdof.shape[1]))
-    A[:, :, dofs] = _angular_part(composite[:, body], axis).transpose(2, 0, 1)
+    _momentum_columns(
+        np.ascontiguousarray(cdof), np.ascontiguousarray(cinert), layout.bodies,
+        layout.parent, dofs, body, A,
+    )  # fmt: skip
     return A
+
+
+@numba.njit(cache=True)
+def _momentum_columns(cdof, cinert, bodies, parent, dofs, body, A) -> None:
+    """Per point: the tree's composite inertias, children into parents (bodies are listed
+    parents first), then column dofs[j] of A is I_rot w + c x v of body[j]'s composite
+    inertia I = [Ixx Iyy Izz Ixy Ixz Iyz, cx cy cz, m] (c = m d) moving along that dof's
+    axis [w; v] (mju_mulInertVec). One compiled loop over the points: in numpy the same
+    arithmetic is some fifty calls on (B,) columns, 1.1 ms a step for 2,000 floating arms."""
+    nb = len(bodies)
+    comp = np.empty((nb, 10))
+    for p in range(cdof.shape[0]):
+        for k in range(nb):
+            for e in range(10):
+                comp[k, e] = cinert[p, bodies[k], e]
+        for k in range(nb - 1, 0, -1):
+            for e in range(10):
+                comp[parent[k], e] += comp[k, e]
+        for j in range(len(dofs)):
+            b, d = body[j], dofs[j]  # indexed, not sliced: a view per column costs more
+            i0, i1, i2, i3, i4 = comp[b, 0], comp[b, 1], comp[b, 2], comp[b, 3], comp[b, 4]
+            i5, i6, i7, i8 = comp[b, 5], comp[b, 6], comp[b, 7], comp[b, 8]
+            w0, w1, w2 = cdof[p, d, 0], cdof[p, d, 1], cdof[p, d, 2]
+            v0, v1, v2 = cdof[p, d, 3], cdof[p, d, 4], cdof[p, d, 5]
+            A[p, 0, d] = i0 * w0 + i3 * w1 + i4 * w2 + (i7 * v2 - i8 * v1)
+            A[p, 1, d] = i3 * w0 + i1 * w1 + i5 * w2 + (i8 * v0 - i6 * v2)
+            A[p, 2, d] = i4 * w0 + i5 * w1 + i2 * w2 + (i6 * v1 - i7 * v0)
 
 
 def momentum_map(batch, layout: MomentumLayout) -> tuple[np.ndarray, np.ndarray]:
