@@ -83,10 +83,10 @@ def left_pinv(J: np.ndarray) -> np.ndarray:
             for i in range(n):
                 out[..., k, i] = _dot(w, [col[j][i] for j in range(m)])
         return out
-    J = np.ascontiguousarray(J, dtype=float)
-    out = np.empty((len(J), m, n))
-    gram_solve(J, np.ascontiguousarray(np.swapaxes(J, -1, -2)), out)
-    return out
+    flat = _stack(J)
+    out = np.empty((len(flat), m, n))
+    gram_solve(flat, np.ascontiguousarray(np.swapaxes(flat, -1, -2)), out)
+    return out.reshape(J.shape[:-2] + (m, n))
 
 
 def pinv_mv(J: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -95,10 +95,11 @@ def pinv_mv(J: np.ndarray, x: np.ndarray) -> np.ndarray:
     products J^T x."""
     m = J.shape[-1]
     if m not in (2, 3):
-        J = np.ascontiguousarray(J, dtype=float)
-        out = np.empty((len(J), m, 1))
-        gram_solve(J, np.einsum("bji,bj->bi", J, x)[:, :, None], out)
-        return out[:, :, 0]
+        flat = _stack(J)
+        out = np.empty((len(flat), m, 1))
+        rhs = np.einsum("bji,bj->bi", flat, np.reshape(x, (-1, J.shape[-2])))
+        gram_solve(flat, rhs[:, :, None], out)
+        return out.reshape(J.shape[:-2] + (m,))
     col, adj, inv_det = _gram_inverse(J)
     v = [_dot(c, columns(x)) for c in col]  # J^T x
     return np.stack([_dot(adj[k], v) * inv_det for k in range(m)], axis=-1)
@@ -227,9 +228,16 @@ def null_direction(J: np.ndarray) -> np.ndarray:
         c = cofactor_vector(J)
         with np.errstate(divide="ignore", invalid="ignore"):  # NaN for a singular J
             return c / row_norm(c)[..., None]
-    out = np.empty(J.shape[:-1])
-    null_rows(np.ascontiguousarray(J, dtype=float), out)
-    return out
+    flat = _stack(J)
+    out = np.empty(flat.shape[:-1])
+    null_rows(flat, out)
+    return out.reshape(J.shape[:-1])
+
+
+def _stack(J: np.ndarray) -> np.ndarray:
+    """J as one contiguous float stack (B, n, m), whatever its leading axes, for the
+    compiled solves."""
+    return np.ascontiguousarray(np.reshape(J, (-1, *J.shape[-2:])), dtype=float)
 
 
 def largest_column(P: np.ndarray) -> np.ndarray:
