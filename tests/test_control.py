@@ -158,6 +158,20 @@ def test_left_pinv_is_the_pseudoinverse(random_case):
         np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-8)
 
 
+@pytest.mark.parametrize("lead", [(), (2, 3)])
+@pytest.mark.parametrize("n, m", [(3, 2), (7, 6)])
+def test_pseudoinverse_and_null_line_take_any_leading_axes(lead, n, m):
+    """One J (n, m) or a stack of any shape, written-out and compiled paths alike."""
+    J, x = RNG.normal(size=(*lead, n, m)), RNG.normal(size=(*lead, n))
+    np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-9)
+    np.testing.assert_allclose(
+        pinv_mv(J, x), np.einsum("...ij,...j->...i", np.linalg.pinv(J), x), atol=1e-9
+    )
+    t = null_direction(J)
+    assert t.shape == (*lead, n)
+    np.testing.assert_allclose(np.einsum("...ij,...i->...j", J, t), 0.0, atol=1e-9)
+
+
 def test_pinv_mv_applies_the_pseudoinverse(random_case):
     """J+ x without forming J+ (two and three inputs) is J+ x, in every dimension."""
     J, e, _ = random_case
