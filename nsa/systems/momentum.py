@@ -120,10 +120,8 @@ def angular_momentum_matrix(
     dofs = layout.tree_dofs if dofs is None else np.asarray(dofs)
     body = layout.dof_body[np.searchsorted(layout.tree_dofs, dofs)]
     A = np.zeros((len(cdof), 3, cdof.shape[1]))
-    _momentum_columns(
-        np.ascontiguousarray(cdof), np.ascontiguousarray(cinert), layout.bodies,
-        layout.parent, dofs, body, A,
-    )  # fmt: skip
+    cdof, cinert = np.ascontiguousarray(cdof), np.ascontiguousarray(cinert)
+    _momentum_columns(cdof, cinert, layout.bodies, layout.parent, dofs, body, A)
     return A
 
 
