@@ -121,7 +121,8 @@ def null_rows(J, out) -> None:
     B, n, m = J.shape
     A, L = np.empty((n, m, BLOCK)), np.empty((m, m, BLOCK))
     Y, ok = np.empty((m, n, BLOCK)), np.empty(BLOCK, dtype=np.bool_)
-    z = np.empty(m)
+    z = np.empty((m, 1, BLOCK))  # G^-1 j_pick, per point
+    pick = np.zeros(BLOCK, dtype=np.int64)
     for start in range(0, B, BLOCK):
         nb = min(BLOCK, B - start)
         _load(J, start, nb, A)
@@ -132,26 +133,25 @@ def null_rows(J, out) -> None:
                     Y[i, r, b] = A[r, i, b]
         _forward(L, Y, nb)
         for b in range(nb):
-            if not ok[b]:
-                out[start + b] = np.nan
-                continue
-            best, pick = -np.inf, 0
+            best = -np.inf
             for r in range(n):
                 d = 1.0
                 for i in range(m):
                     d -= Y[i, r, b] * Y[i, r, b]
                 if d > best:
-                    best, pick = d, r
-            for i in range(m - 1, -1, -1):  # z = L^-T (L^-1 j_pick) = G^-1 j_pick
-                v = Y[i, pick, b]
-                for j in range(i + 1, m):
-                    v -= L[j, i, b] * z[j]
-                z[i] = v / L[i, i, b]
+                    best, pick[b] = d, r
+            for i in range(m):
+                z[i, 0, b] = Y[i, pick[b], b]
+        _backward(L, z, nb)  # L^-T (L^-1 j_pick) = G^-1 j_pick
+        for b in range(nb):
+            if not ok[b]:
+                out[start + b] = np.nan
+                continue
             norm = 0.0
             for r in range(n):
-                v = 1.0 if r == pick else 0.0
+                v = 1.0 if r == pick[b] else 0.0
                 for j in range(m):
-                    v -= A[r, j, b] * z[j]
+                    v -= A[r, j, b] * z[j, 0, b]
                 out[start + b, r] = v
                 norm += v * v
             norm = np.sqrt(norm)
