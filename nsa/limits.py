@@ -83,20 +83,25 @@ def _scale_feedback(x, a, lo, hi, out, p) -> bool:
 
 
 @numba.njit(cache=True)
+def _in_range(x, lo, hi, p) -> bool:
+    """Whether every x[p, i] is within [lo[p, i], hi[p, i]] (NaN is not)."""
+    inside = True
+    for i in range(x.shape[1]):
+        inside &= x[p, i] >= lo[p, i] and x[p, i] <= hi[p, i]
+    return inside
+
+
+@numba.njit(cache=True)
 def _limit_rows(x, lo, hi, held, keep, out, changed) -> None:
     """Every command x[p] (B, nu) into [lo[p], hi[p]]: left as it is where it is in range;
     else its feedback scaled where keep[p] and its feed-forward held[p] fits; else scaled
     whole. Writes out (B, nu) and changed (B,)."""
     for p in range(x.shape[0]):
-        inside, fits = True, keep[p]
-        for i in range(x.shape[1]):
-            inside &= x[p, i] >= lo[p, i] and x[p, i] <= hi[p, i]  # NaN is out of range
-            fits &= held[p, i] >= lo[p, i] and held[p, i] <= hi[p, i]
-        if inside:
+        if _in_range(x, lo, hi, p):
             for i in range(x.shape[1]):
                 out[p, i] = x[p, i]
             changed[p] = False
-        elif fits:
+        elif keep[p] and _in_range(held, lo, hi, p):
             changed[p] = _scale_feedback(x, held, lo, hi, out, p)
         else:
             changed[p] = _scale_whole(x, lo, hi, out, p)
@@ -106,10 +111,7 @@ def _limit_rows(x, lo, hi, held, keep, out, changed) -> None:
 def _outside_rows(x, lo, hi, out) -> None:
     """out[p]: whether any x[p, i] is outside [lo[p, i], hi[p, i]] (NaN is)."""
     for p in range(x.shape[0]):
-        inside = True
-        for i in range(x.shape[1]):
-            inside &= x[p, i] >= lo[p, i] and x[p, i] <= hi[p, i]
-        out[p] = not inside
+        out[p] = not _in_range(x, lo, hi, p)
 
 
 def _rows(x, bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
