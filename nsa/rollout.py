@@ -260,9 +260,10 @@ MIN_LANE_POINTS = 64
 # The least time a simulation step takes where lanes pay. The lanes' numpy runs in turn
 # under the GIL, each lane's as many numpy calls as one Batch's, so lanes only pay where
 # the physics they overlap is heavy: on 2 threads they take the vehicles (2.0-2.6 us a
-# step by physics_step_us) 1.2-1.3x (2,000 starts) to 1.5-1.9x (256) the time of one
-# Batch, and save the unicycle (9.4 us), the floating arm (11.7) and the tailed robot
-# (14) 3-14% (speed/bench_rollout.py, lanes against one Batch; docs/scaling.md).
+# step by physics_step_us) 1.06-1.3x (2,000 starts) to 1.5-1.9x (256) the time of one
+# Batch, and save the unicycle (9.4 us) and the floating arm (11.7) 3-14%, the tailed
+# robot (14) 3% to -11% in noisy runs (speed/bench_rollout.py, lanes against one Batch;
+# docs/scaling.md).
 MIN_LANE_STEP_US = 4.0
 PROBE_POINTS, PROBE_STEPS = 32, 10
 
