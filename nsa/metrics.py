@@ -16,7 +16,6 @@ it, the first recorded sample from which every measure stays within its Delta to
 from __future__ import annotations
 
 import math
-from functools import reduce
 
 import numpy as np
 
@@ -67,9 +66,8 @@ class Tracker:
             return np.full(len(delta), np.nan)
         m = np.stack(self.samples)  # (R, B, M): a contiguous copy per sample
         bound = delta * (1 + 1e-12)
-        # measure by measure: numpy's any over a short last axis is slow (linalg.SHORT_AXIS)
-        outside = reduce(np.logical_or, [m[..., j] > bound[:, j] for j in range(m.shape[-1])])
-        R = len(outside)  # (R, B)
+        outside = row_any(m > bound)  # (R, B)
+        R = len(outside)
         last = np.where(outside.any(axis=0), R - 1 - np.argmax(outside[::-1], axis=0), -1)
         first_in = np.minimum(last + 1, R - 1)
         return np.asarray(self.sample_steps, dtype=float)[first_in] * self.dt
