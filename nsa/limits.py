@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from nsa.control.linalg import bmv, pinv_mv, row_any
+from nsa.control.linalg import bmv, pinv_mv
 from nsa.gl import import_mujoco
 
 mujoco = import_mujoco()
@@ -188,7 +188,7 @@ def limit_command(
     _outside_rows(*_rows(command, ctrlrange), out)
     if not out.any():
         return command
-    drift = row_any(f != 0)
+    drift = (f != 0).any(axis=-1)
     if (out & drift).any():
         return limit_with_drift(command, bmv(G, pinv_mv(J, -f)) + c, ctrlrange, keep=drift)[0]
     return limit_controls(command, ctrlrange)[0]

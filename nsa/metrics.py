@@ -19,8 +19,6 @@ import math
 
 import numpy as np
 
-from nsa.control.linalg import row_any
-
 FINAL_WINDOW = 0.25  # the last quarter of the horizon: where Delta is measured
 
 
@@ -46,7 +44,7 @@ class Tracker:
 
     def observe(self, k: int, measured: np.ndarray) -> None:
         """The error measures (B, M) of the state after k steps."""
-        outside = row_any((measured >= self.tolerance) | ~np.isfinite(measured))
+        outside = ((measured >= self.tolerance) | ~np.isfinite(measured)).any(axis=-1)
         self.last_outside[outside] = k
         if k >= self.window_start:
             np.maximum(
@@ -66,7 +64,7 @@ class Tracker:
             return np.full(len(delta), np.nan)
         m = np.stack(self.samples)  # (R, B, M): a contiguous copy per sample
         bound = delta * (1 + 1e-12)
-        outside = row_any(m > bound)  # (R, B)
+        outside = (m > bound).any(axis=-1)  # (R, B)
         R = len(outside)
         last = np.where(outside.any(axis=0), R - 1 - np.argmax(outside[::-1], axis=0), -1)
         first_in = np.minimum(last + 1, R - 1)

@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from nsa.control import BaseController, InputLimits
-from nsa.control.linalg import bmv, row_all, row_any, row_sum
+from nsa.control.linalg import bmv
 from nsa.gl import import_mujoco
 from nsa.limits import actuator_ranges, at_bound, limit_command
 from nsa.metrics import Tracker
@@ -281,7 +281,7 @@ def default_lanes(system: System, x0: np.ndarray, threads: int) -> int:
 def physics_step_us(system: System, x0: np.ndarray) -> float:
     """What one simulation step costs, in microseconds: a Batch on one thread stepping
     PROBE_POINTS of the starts PROBE_STEPS times, at rest (controls zero), warmed up."""
-    finite = np.flatnonzero(row_all(np.isfinite(x0)))  # the others fail at once
+    finite = np.flatnonzero(np.isfinite(x0).all(axis=-1))  # the others fail at once
     if not len(finite):
         return math.inf
     pick = np.linspace(0, len(finite) - 1, min(PROBE_POINTS, len(finite))).astype(int)
@@ -363,7 +363,7 @@ def _closed_loop(
     scored = np.zeros(B, dtype=bool)  # judged and stopped, not failed
     scored_at = np.full(B, -1)  # the step of the scored state
     stopped = failures.diverged  # diverged or scored: no longer stepped
-    failures.mark(~row_all(np.isfinite(x0)), "non-finite initial state")
+    failures.mark(~np.isfinite(x0).all(axis=-1), "non-finite initial state")
     if warnings.any():
         failures.mark(warnings.any(axis=1), _warning_reason(np.zeros_like(warnings), warnings))
     seen = failures.count
@@ -440,7 +440,7 @@ def _closed_loop(
                     bmv(G, u) + c, ctrlrange, limiting, G, c, sensed.J, sensed.f
                 )
             if not np.isfinite(command).all():  # the whole batch first: rare, cheap
-                bad = ~row_all(np.isfinite(command))
+                bad = ~np.isfinite(command).all(axis=-1)
                 failures.mark(bad, "non-finite command (e.g. a singular J)")
             command[failures.diverged | scored] = 0.0
             # an actuator at its control bound (where limiting put it, or where the
@@ -457,12 +457,12 @@ def _closed_loop(
             failures.mark(reason != "", reason)
         now = batch.warning[:, :, 1]
         if (now != warnings).any():  # the whole batch first: rare, cheap
-            rose = row_any(now > warnings)
+            rose = (now > warnings).any(axis=-1)
             if rose.any():
                 failures.mark(rose, _warning_reason(warnings, now))
             warnings = now.copy()
         if not np.isfinite(batch.qpos).all():
-            failures.mark(~row_all(np.isfinite(batch.qpos)), "non-finite state")
+            failures.mark(~np.isfinite(batch.qpos).all(axis=-1), "non-finite state")
         if failures.count != seen:  # step only the live ones from now on
             seen = failures.count
             alive_ids = np.flatnonzero(~(failures.diverged | scored))
@@ -470,7 +470,7 @@ def _closed_loop(
         # Saturated: at a control bound, or at a force limit read from the actuators.
         saturated = ctrl_saturated | at_bound(force, force_limit)
         stopped = failures.diverged | scored
-        power = np.where(stopped, 0.0, row_sum(np.abs(force * velocity)))
+        power = np.where(stopped, 0.0, np.abs(force * velocity).sum(axis=-1))
         tracker.actuate(saturated & ~stopped, power, None if not scored.any() else ~stopped)
         stop = system.at_stop(batch)
         if stop is not None:

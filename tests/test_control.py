@@ -15,11 +15,6 @@ from nsa.control.linalg import (
     left_pinv,
     null_direction,
     pinv_mv,
-    row_all,
-    row_any,
-    row_min,
-    row_norm,
-    row_sum,
 )
 from nsa.control.nsa import (
     MAX_SWITCH_ANGLE,
@@ -78,33 +73,6 @@ def term_of(nsa, lam, J, t=None):
     omega = nsa.skew_form(*J.shape[-2:])
     table = nsa.table(J.shape[-2])
     return avoidance_term(lam, t, J, nsa.orient_band, nsa.switch_angle, 1.0, omega, table)
-
-
-@pytest.mark.parametrize("k", range(1, 11))
-@pytest.mark.parametrize("lead", [(), (5,), (300,), (40, 3)])
-def test_row_reductions_are_numpys_to_the_bit(lead, k):
-    """The column-by-column reductions give numpy's results exactly, non-finite values and
-    signed zeros included: they replace numpy's in the closed loop, whose results must not
-    move."""
-    a = RNG.normal(size=(*lead, k)) * np.exp(RNG.normal(size=(*lead, k)) * 4)
-    a.flat[::7] = 0.0
-    a.flat[1::11] = -0.0
-    a.flat[2::13] = np.nan
-    a.flat[3::17] = np.inf
-    a.flat[4::19] = -np.inf
-    mask = a > 0.3
-
-    def same(ours, numpys):
-        assert ours.shape == numpys.shape
-        assert np.array_equal(ours, numpys, equal_nan=True)
-        assert np.array_equal(np.signbit(ours), np.signbit(numpys))
-
-    with np.errstate(invalid="ignore"):  # inf - inf
-        same(row_sum(a), a.sum(axis=-1))
-        same(row_min(a), a.min(axis=-1))
-        same(row_norm(a), np.linalg.norm(a, axis=-1))
-    same(row_any(mask), mask.any(axis=-1))
-    same(row_all(mask), mask.all(axis=-1))
 
 
 def test_null_direction_is_last_left_singular_vector(random_case):

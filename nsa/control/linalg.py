@@ -8,51 +8,12 @@ import numpy as np
 
 from nsa.control.gram import gram_solve, null_rows
 
-# Reductions over a short last axis, written out column by column. numpy runs a reduction
-# along a short contiguous axis through a slow inner loop: on (2000, 3), a.sum(-1),
-# norm(axis=-1) and mask.any(-1) cost 30-40 us against 3-6 us for the column operations,
-# and the closed loop makes dozens of them per step. Below 8 terms numpy's own sum adds in
-# sequence, as these do, so every result is bit-identical to numpy's (tests/test_control.py).
-SHORT_AXIS = 8
-
 
 def columns(a: np.ndarray) -> list[np.ndarray]:
     """The entries a[..., j] along the last axis, each of the leading shape (a scalar
     where there is none). Arithmetic on these runs over whole columns: numpy broadcasts
     a (k,) array over (B, k) through an inner loop of k elements, several times slower."""
     return [a[..., j] for j in range(a.shape[-1])]
-
-
-def _reduce_last(ufunc, a: np.ndarray) -> np.ndarray:
-    """ufunc.reduce(a, axis=-1), column by column on a short last axis."""
-    if not 1 < a.shape[-1] < SHORT_AXIS:  # one term: numpy's sum turns -0.0 into 0.0
-        return ufunc.reduce(a, axis=-1)
-    return reduce(ufunc, columns(a))
-
-
-def row_sum(a: np.ndarray) -> np.ndarray:
-    """a.sum(axis=-1)."""
-    return _reduce_last(np.add, a)
-
-
-def row_min(a: np.ndarray) -> np.ndarray:
-    """a.min(axis=-1), NaN propagated as numpy's."""
-    return _reduce_last(np.minimum, a)
-
-
-def row_any(mask: np.ndarray) -> np.ndarray:
-    """mask.any(axis=-1)."""
-    return _reduce_last(np.logical_or, mask)
-
-
-def row_all(mask: np.ndarray) -> np.ndarray:
-    """mask.all(axis=-1)."""
-    return _reduce_last(np.logical_and, mask)
-
-
-def row_norm(a: np.ndarray) -> np.ndarray:
-    """np.linalg.norm(a, axis=-1), the Euclidean norm of each row."""
-    return np.sqrt(row_sum(a * a))
 
 
 def bmv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -157,7 +118,7 @@ def inv3(A: np.ndarray) -> np.ndarray:
         for i in range(3)
     ]
     det = _dot(a[0], cof[0])
-    bound = reduce(np.multiply, [row_norm(A[..., i, :]) for i in range(3)])
+    bound = np.prod(np.linalg.norm(A, axis=-1), axis=-1)
     singular = ~(np.abs(det) > 3 * np.finfo(float).eps * bound)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv_det = np.where(singular, np.nan, 1.0 / det)
@@ -227,7 +188,7 @@ def null_direction(J: np.ndarray) -> np.ndarray:
     if n <= COFACTOR_STATES:
         c = cofactor_vector(J)
         with np.errstate(divide="ignore", invalid="ignore"):  # NaN for a singular J
-            return c / row_norm(c)[..., None]
+            return c / np.linalg.norm(c, axis=-1)[..., None]
     flat = _stack(J)
     out = np.empty(flat.shape[:-1])
     null_rows(flat, out)
@@ -245,7 +206,7 @@ def largest_column(P: np.ndarray) -> np.ndarray:
     part of its range, picked from P alone (no SVD factor, so no arbitrary sign)."""
     col = np.argmax(np.einsum("bij,bij->bj", P, P), axis=-1)
     p = np.take_along_axis(P, col[:, None, None], axis=-1)[..., 0]
-    return p / row_norm(p)[..., None]
+    return p / np.linalg.norm(p, axis=-1)[..., None]
 
 
 def _octonion_table() -> np.ndarray:

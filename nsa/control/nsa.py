@@ -40,7 +40,6 @@ from nsa.control.linalg import (
     left_pinv,
     null_direction,
     pinv_mv,
-    row_norm,
 )
 
 # The escape cone must stay narrow: inside it the orientation of t towards lambda, which
@@ -155,9 +154,9 @@ def escape_direction(P: np.ndarray, lam_range: np.ndarray, Q: np.ndarray | None 
         # q = Q P lambda; where it is rounding only (P lambda all along the unpaired
         # inputs), its direction is noise, outside range(Q): none is removed there
         q = np.einsum("bij,bj->bi", Q, lam_range)
-        keep = row_norm(q) > 1e-12 * row_norm(lam_range)
+        keep = np.linalg.norm(q, axis=-1) > 1e-12 * np.linalg.norm(lam_range, axis=-1)
         lam_range = np.where(keep[:, None], q, 0.0)
-    norm = row_norm(lam_range)[:, None]
+    norm = np.linalg.norm(lam_range, axis=-1)[:, None]
     p = np.divide(lam_range, norm, out=np.zeros_like(lam_range), where=norm > 0)
     return largest_column((P if Q is None else Q) - p[:, :, None] * p[:, None, :])
 
@@ -205,8 +204,8 @@ def avoidance_term(
     """
     along = bdot(t, lam)
     lam_range = lam - along[:, None] * t  # P lambda, since I - P = t t^T
-    range_norm = row_norm(lam_range)
-    lam_norm = row_norm(lam)
+    range_norm = np.linalg.norm(lam_range, axis=-1)
+    lam_norm = np.linalg.norm(lam, axis=-1)
     paired = omega is not None and not np.abs(omega).sum(axis=0).all()  # ker Omega
     if paired:  # the part of lambda in range(S), and with its null part
         pair_norm = paired_norm(J, lam, omega)
@@ -220,7 +219,7 @@ def avoidance_term(
         d, d_norm, flat = avoidance_direction(lam, t, table), range_norm, trapped
     else:
         d, _ = skew_direction(lam, t, J, omega)
-        d_norm = row_norm(d)
+        d_norm = np.linalg.norm(d, axis=-1)
         scale = np.einsum("bij,bij->b", J, J) * lam_norm
         flat = trapped | (d_norm <= SKEW_FLAT * scale)  # rounding: no direction
     w = d * (np.where(flat, 0.0, orient) / np.where(flat, 1.0, d_norm))[:, None]

@@ -17,7 +17,6 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from nsa.control.linalg import row_norm
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.resources import data_dir
@@ -39,7 +38,7 @@ class Measure:
     scale: float = 1.0
 
     def of(self, e: np.ndarray) -> np.ndarray:
-        return self.scale * row_norm(e[..., list(self.components)])
+        return self.scale * np.linalg.norm(e[..., list(self.components)], axis=-1)
 
 
 class Observation(NamedTuple):

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from nsa.control.linalg import row_norm
-
 SMALL = 1e-8  # below this angle (rad) the series forms are used: no 0/0
 
 
@@ -21,7 +19,7 @@ def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     """phi (..., 3) of unit quaternions q (..., 4), angle in [0, pi]."""
     q = np.where(q[..., :1] < 0, -q, q)  # w >= 0: the short way round
     v = q[..., 1:]
-    s = row_norm(v)
+    s = np.linalg.norm(v, axis=-1)
     theta = 2.0 * np.arctan2(s, q[..., 0])
     # theta / s -> 2 / w as s -> 0
     scale = np.where(s > SMALL, theta / np.where(s > SMALL, s, 1.0), 2.0 / q[..., 0])
@@ -30,7 +28,7 @@ def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
 
 def rotvec_to_quat(phi: np.ndarray) -> np.ndarray:
     """Unit quaternions (..., 4) of rotation vectors phi (..., 3)."""
-    theta = row_norm(phi)
+    theta = np.linalg.norm(phi, axis=-1)
     half = theta / 2
     # sin(theta/2) / theta -> 1/2 as theta -> 0
     k = np.where(theta > SMALL, np.sin(half) / np.where(theta > SMALL, theta, 1.0), 0.5)
@@ -86,7 +84,7 @@ def right_jacobian_inv(phi: np.ndarray) -> np.ndarray:
     R = exp([phi]) (Rdot = R [w]). J_r^-1 = I + [phi]/2 + c [phi]^2 with
     c = 1/theta^2 - (1 + cos theta) / (2 theta sin theta): finite up to theta = pi (c -> 1/pi^2),
     infinite at theta = 2 pi, which the log (theta <= pi) never gives; c -> 1/12 at 0."""
-    theta = row_norm(phi)
+    theta = np.linalg.norm(phi, axis=-1)
     big = theta > 1e-4
     t = np.where(big, theta, 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.control.linalg import row_any
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 
@@ -102,7 +101,7 @@ class ServoStops:
     def at_stop(self, qpos: np.ndarray) -> np.ndarray:
         """(B,) bool: a joint at or past a stop, where MuJoCo's limit constraint engages."""
         q = qpos[:, self.qpos]
-        return row_any((q <= self.range[:, 0]) | (q >= self.range[:, 1]))
+        return ((q <= self.range[:, 0]) | (q >= self.range[:, 1])).any(axis=-1)
 
 
 class KeepsRanges:
