@@ -1,11 +1,13 @@
 """NSA-QP: the NSA command as a QP under the actuators' limits."""
 
+import warnings
+
 import numpy as np
 import pytest
 from test_qp_solve import clarabel
 
 from nsa.control import NSA, NSAQP, InputLimits
-from nsa.control.linalg import bdot, bmv, left_pinv
+from nsa.control.linalg import bdot, bmv, left_pinv, null_direction
 from nsa.control.qp import limit_rows
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
@@ -29,6 +31,18 @@ def test_without_binding_limits_it_is_nsa():
     f = np.zeros_like(e)
     u, events = NSAQP(**GAINS).command(e, J, f, lim)
     np.testing.assert_allclose(u, NSA(**GAINS).command(e, J, f), rtol=1e-10, atol=1e-12)
+    assert not events["qp_fallback"].any()
+
+
+def test_on_the_null_line_without_binding_limits_it_is_nsa():
+    """lambda on t to rounding: lambda^T J is rounding, its direction noise. As a row it
+    would be a halfspace through 0 that cuts NSA's escape at random (half of these points
+    moved); the row is zero there, and NSA-QP is NSA."""
+    J, _, lim = random_case(1e6)
+    e = (2.0 * null_direction(J) + 1e-16 * RNG.normal(size=(B, 3))) / GAINS["K"]  # lambda = K e
+    f = np.zeros_like(e)
+    u, events = NSAQP(**GAINS).command(e, J, f, lim)
+    np.testing.assert_allclose(u, NSA(**GAINS).command(e, J, f), rtol=1e-8, atol=1e-10)
     assert not events["qp_fallback"].any()
 
 
@@ -88,6 +102,28 @@ def test_an_infeasible_point_falls_back_and_is_flagged():
     u, events = NSAQP(**GAINS).command(e, J, f, lim)
     assert events["qp_fallback"][4] and events["qp_fallback"].sum() == 1
     np.testing.assert_allclose(u[4], NSA(**GAINS).command(e[4:5], J[4:5], f[4:5])[0])
+
+
+def test_at_the_trap_the_qp_is_solved_within_the_limits_as_clarabel_solves_it(tight):
+    """lambda || t (heading 0, e = (0, 2, 0)): the Lyapunov row -lambda^T J is exactly zero,
+    the QP still feasible. It is solved, without a fallback or a warning, to Clarabel's
+    answer: no escape command beyond the wheels' limits handed to the runner."""
+    bench, system = tight
+    qp = bench.build_controllers()["nsa_qp"]
+    x = np.array([[0.0, -2.0, 0.0], [0.0, -2.0, 1e-9]])  # the trap, and a hair beside it
+    e, J, f = system.error(np.zeros(3), x), system.jacobian(x), np.zeros_like(x)
+    G = np.broadcast_to(system.input_map, (2, 2, 2))
+    r = system.model.actuator_ctrlrange
+    lim = InputLimits(G, np.zeros((2, 2)), np.tile(r[:, 0], (2, 1)), np.tile(r[:, 1], (2, 1)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        u, events = qp.command(e, J, f, lim)
+    assert not events["qp_fallback"].any()
+    wheels = bmv(lim.G, u)
+    assert (np.abs(wheels) <= r[:, 1] + 1e-9).all()
+    ref, ev_ref = NSAQP(**{**qp.params(), "solver": "clarabel"}).command(e, J, f, lim)
+    assert not ev_ref["qp_fallback"].any()
+    np.testing.assert_allclose(u, ref, atol=1e-6)
 
 
 @pytest.fixture(scope="module")

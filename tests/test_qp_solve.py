@@ -58,6 +58,38 @@ def test_matches_clarabel_and_kkt(m, p):
         assert np.any(res.active.sum(axis=1) >= min(m, 2))
 
 
+@pytest.mark.parametrize("m,p", [(2, 4), (3, 6), (6, 8)])
+def test_zero_near_zero_and_repeated_rows_are_solved_as_clarabel_solves_them(m, p):
+    """Rank-deficient constraint sets: a row exactly zero (0 <= b: no constraint where
+    b >= 0, infeasible where b < 0), a row of 1e-14 scale (a constraint like any other: its
+    direction counts, not its size) and a row repeated. Status and solution as Clarabel's
+    on the same constraints with the tiny row normalised (Clarabel's absolute feasibility
+    tolerance would take 1e-14 rows for met whatever u), without a warning (0 * inf was
+    NaN, and the NaN row was taken for the most violated)."""
+    rng = np.random.default_rng(31 * m + p)
+    B = 60
+    H, g, A, b = random_qps(rng, B, m, p)
+    A[:, 0] = 0.0
+    b[:, 0] = np.where(np.arange(B) % 4 == 0, -0.5, np.where(np.arange(B) % 4 == 1, 0.0, 0.7))
+    A[:, 1] *= 1e-14
+    b[:, 1] = np.where(np.arange(B) % 3 == 0, 0.0, 1e-15)
+    A[:, 2], b[:, 2] = A[:, 3], b[:, 3]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        u, status = solve(H, g, A, b)
+    A_ref, b_ref = A.copy(), b.copy()
+    size = np.linalg.norm(A[:, 1], axis=-1)
+    A_ref[:, 1] /= size[:, None]
+    b_ref[:, 1] /= size
+    for i in range(B):
+        ref = clarabel(H[i], g[i], A_ref[i], b_ref[i])
+        if b[i, 0] < 0:
+            assert ref is None and status[i] == Status.INFEASIBLE, i
+            continue
+        assert ref is not None and status[i] == Status.SOLVED, i
+        np.testing.assert_allclose(u[i], ref, atol=1e-6)
+
+
 def test_unicycle_diamond_shared_A():
     """The NSA-QP family: min |J u - r|^2 + eps |u|^2 s.t. wheel-speed limits, A shared."""
     uni = Unicycle()

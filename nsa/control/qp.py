@@ -44,6 +44,22 @@ def limit_rows(limits: InputLimits) -> tuple[np.ndarray, np.ndarray]:
     return A, b
 
 
+# Below this fraction of |lambda| |J|, lambda^T J is rounding: lambda lies on the null line
+# of J+ (the trap), where the row's direction would be noise.
+ROUNDING = np.sqrt(np.finfo(float).eps)
+
+
+def lyapunov_row(lam: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """a (B, m) of the row a u <= lambda^T f that keeps Vdot = -lambda^T (f + J u) <= 0:
+    a = -lambda^T J, or zero where it is rounding (ROUNDING). There no input changes V to
+    first order, and a row of noise would be a halfspace through u = 0 in a random
+    direction, cutting into NSA's escape; a zero row constrains nothing (qp_solve: it is
+    met where lambda^T f >= 0, infeasible elsewhere, as it is exactly)."""
+    a = -np.einsum("bi,bij->bj", lam, J)
+    size = np.linalg.norm(lam, axis=-1) * np.sqrt(np.einsum("bij,bij->b", J, J))
+    return np.where((np.linalg.norm(a, axis=-1) <= ROUNDING * size)[:, None], 0.0, a)
+
+
 def solve_per_point(H, g, A, b, solver: str) -> tuple[np.ndarray, np.ndarray]:
     """The same QPs, one by one, through qpsolvers with the back end `solver` (the
     reference path: milliseconds per point, where the batched solver takes microseconds).
@@ -101,7 +117,7 @@ class NSAQP(NSA):
         g = -bmv(H, unconstrained)
         A, b = limit_rows(limits)
         if self.lyapunov:  # -lambda^T J u <= lambda^T f
-            A = np.concatenate([A, -(lam[:, None, :] @ J)], axis=1)
+            A = np.concatenate([A, lyapunov_row(lam, J)[:, None, :]], axis=1)
             b = np.concatenate([b, bdot(lam, f)[:, None]], axis=1)
         bad_input = ~(np.isfinite(H).all(axis=(1, 2)) & np.isfinite(g).all(axis=1))
         H = np.where(bad_input[:, None, None], np.eye(m), H)

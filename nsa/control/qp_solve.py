@@ -86,9 +86,14 @@ def solve_full(
     Wg = _mv(W, g)
     s0 = -np.einsum("...mp,...m->...p", V, Wg) - b  # A u0 - b
     u0 = -_mv(np.swapaxes(W, -1, -2), Wg)
-    # Slacks are compared with feas_tol after scaling by 1 / (|a_i| (1 + |u0|)).
+    # Slacks are compared with feas_tol after scaling by 1 / (|a_i| (1 + |u0|)). A zero
+    # row (0 <= b_i) is no constraint on u: scale 0 leaves it out of the loop, which can
+    # neither satisfy it nor violate it; where b_i < 0 the point is infeasible, whatever u.
     u0_norm = np.sqrt(np.einsum("bi,bi->b", u0, u0))
-    scale = 1.0 / (np.linalg.norm(A, axis=-1) * (1.0 + u0_norm)[:, None])
+    row_norm = np.broadcast_to(np.linalg.norm(A, axis=-1), b.shape)
+    zero_row = row_norm == 0.0
+    with np.errstate(divide="ignore"):
+        scale = np.where(zero_row, 0.0, 1.0 / (row_norm * (1.0 + u0_norm)[:, None]))
     vq2 = np.einsum("bmp,bmp->bp", V, V)  # |v_i|^2 = (A H^-1 A^T)_ii
 
     st = _State.cold(V, s0, min(m, p))
@@ -123,6 +128,7 @@ def solve_full(
             dep_tol,
         )
     u = u0 - _mv(np.swapaxes(W, -1, -2), _mv(V, lam))
+    status[(zero_row & (b < 0.0)).any(axis=-1)] = Status.INFEASIBLE
     return QPResult(u, lam, active, status, it)
 
 
