@@ -39,6 +39,27 @@ def test_the_laws_stabilise_the_ideal_unicycle(law):
     assert converged(UNICYCLE, TARGET, x, np.array([0.01, 1.0])).all()
 
 
+@pytest.mark.parametrize("law", [Aicardi(k_v=1.0, k_a=2.0, h=4.0), Astolfi(k_rho=1.0)])
+def test_within_the_resolution_the_robot_turns_in_place_and_outside_it_is_the_published_law(law):
+    """Beyond the goal resolution the command is the published law's; within it, whatever
+    the bearing of an error far below the resolution, the robot holds its position and
+    turns to the target heading, where the published law's omega jumps with the bearing
+    (by k_a pi and more across alpha = +-pi)."""
+    published = type(law)(**{**law.params(), "resolution": 0.0})
+    x = starts(200, seed=5)
+    e, J, f = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x), np.zeros_like(x)
+    assert (np.hypot(e[:, 0], e[:, 1]) > law.resolution).all()
+    assert np.array_equal(law.command(e, J, f), published.command(e, J, f))
+    # errors of 1e-7 m in every direction at a heading error of 0.3 rad
+    bearing = np.linspace(-np.pi, np.pi, 64, endpoint=False)
+    near = np.c_[1e-7 * np.cos(bearing), 1e-7 * np.sin(bearing), np.full(64, 0.3)]
+    Jn = UNICYCLE.jacobian(np.tile(TARGET - [0.0, 0.0, 0.3], (64, 1)))
+    u = law.command(near, Jn, np.zeros_like(near))
+    assert np.ptp(u, axis=0).max() == 0.0
+    np.testing.assert_allclose(u[0], [0.0, law.turn_gain * 0.3], rtol=1e-12)
+    assert np.ptp(published.command(near, Jn, np.zeros_like(near))[:, 1]) > 1.0
+
+
 def test_a_jacobian_of_another_system_is_refused():
     x = starts(4)
     J = UNICYCLE.jacobian(x)
@@ -62,7 +83,7 @@ def test_aicardi_with_drift_is_the_published_law_less_the_drifts_cancellation():
     rng = np.random.default_rng(7)
     x = starts(300, seed=3)
     f = np.c_[rng.uniform(-0.5, 0.5, (300, 2)), np.zeros(300)]
-    law = Aicardi(k_v=0.3, k_a=1.7, h=2.5)
+    law = Aicardi(k_v=0.3, k_a=1.7, h=2.5, resolution=0.0)  # the published law
     u = law.command(UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x), f)
     dx, dy = TARGET[0] - x[:, 0], TARGET[1] - x[:, 1]
     rho = np.hypot(dx, dy)

@@ -19,6 +19,18 @@ input less the drift's least-squares cancellation, u = u_law - J^+ f: the same f
 every controller here carries and the runner keeps when it limits a command. It cancels the
 part of f in J's range (the current along the heading); the rest (across it) is left to
 the feedback, as for IKC and NSA. With f = 0 (the unicycle) the laws are as published.
+
+At the goal the bearing theta is undefined (rho = 0), and a machine resolves its pose only
+so far: below that, theta is the direction of noise. On the MuJoCo unicycle the wheels stall
+a few micrometres from the goal (their servo torque at that speed error is below the rolling
+resistance), theta then wanders with the contacts' compliance, and the published laws,
+whose omega does not shrink with rho, follow it: the heading is kicked by tens of degrees at
+random moments, and whether a run ends within the heading tolerance hinges on the last bits
+of the arithmetic (docs/baselines.md, "At the goal"). So each law has a goal `resolution`:
+within it the bearing is not used, the robot holds its position (v = 0) and turns to the
+target heading with the law's own heading gain at theta = 0 (`turn_gain`), as implementations
+of these laws on robots do. Outside it the law is the published one; `resolution = 0` is the
+published law everywhere.
 """
 
 from __future__ import annotations
@@ -52,6 +64,43 @@ def polar_error(e: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return np.hypot(gx, gy), wrap(theta + e[:, 2]), theta  # alpha = theta - phi, phi = -e_h
 
 
+# A motion-capture system or a lidar-based localisation of an indoor robot resolves its
+# position to about a millimetre, a tenth of the benchmarks' 1 cm tolerance.
+RESOLUTION = 1e-3  # m
+
+
+@dataclass(frozen=True)
+class PolarLaw(BaseController):
+    """A unicycle law in the polar coordinates (rho, alpha, theta), with its drift fed
+    forward; within `resolution` (m) of the goal, a turn in place (module docstring)."""
+
+    resolution: float = RESOLUTION
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not 0 <= self.resolution < np.inf:
+            raise ValueError(f"{self.name}: resolution must be >= 0 m, got {self.resolution!r}")
+
+    def check_dimensions(self, n, m):
+        _check_unicycle(self.name, n, m)
+
+    def law(self, rho: np.ndarray, alpha: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """u = (v, omega) (B, 2) of the published law."""
+        raise NotImplementedError
+
+    @property
+    def turn_gain(self) -> float:
+        """d omega / d alpha of the law at theta = 0, alpha = 0: its heading gain."""
+        raise NotImplementedError
+
+    def command(self, e, J, f, limits=None):
+        rho, alpha, theta = polar_error(e, J)
+        u = self.law(rho, alpha, theta)
+        turn = np.stack([np.zeros_like(rho), self.turn_gain * wrap(e[:, 2])], axis=-1)
+        u = np.where((rho < self.resolution)[:, None], turn, u)
+        return u - drift_feedforward(J, f)
+
+
 def drift_feedforward(J: np.ndarray, f: np.ndarray) -> np.ndarray:
     """J^+ f (B, m): the input whose effect cancels the drift f (B, n) in J's range."""
     return pinv_mv(J, f) if f.any() else np.zeros((len(J), J.shape[-1]))
@@ -65,7 +114,7 @@ def _check_unicycle(name: str, n: int, m: int) -> None:
 
 
 @dataclass(frozen=True)
-class Aicardi(BaseController):
+class Aicardi(PolarLaw):
     """Aicardi, Casalino, Bicchi and Balestrino (1995), with V = (lambda rho^2 + alpha^2 +
     h theta^2) / 2:
 
@@ -85,22 +134,21 @@ class Aicardi(BaseController):
         if not all(0 < g < np.inf for g in (self.k_v, self.k_a, self.h)):
             raise ValueError(f"{self.name}: k_v, k_a and h must be positive, got {self.params()}")
 
-    def check_dimensions(self, n, m):
-        _check_unicycle(self.name, n, m)
+    @property
+    def turn_gain(self):
+        return self.k_a + self.k_v  # omega = k_a alpha + k_v alpha (1 + O(alpha^2))
 
-    def command(self, e, J, f, limits=None):
-        rho, alpha, theta = polar_error(e, J)
+    def law(self, rho, alpha, theta):
         c = np.cos(alpha)
         sinc = np.sinc(alpha / np.pi)  # sin(alpha) / alpha, 1 at alpha = 0
-        u = np.stack(
+        return np.stack(
             [self.k_v * rho * c, self.k_a * alpha + self.k_v * c * sinc * (alpha + self.h * theta)],
             axis=-1,
         )
-        return u - drift_feedforward(J, f)
 
 
 @dataclass(frozen=True)
-class Astolfi(BaseController):
+class Astolfi(PolarLaw):
     """Astolfi's discontinuous polar law (1999), in its linear form with beta = -theta:
 
         v = k_rho rho,   omega = k_alpha alpha + k_beta beta,
@@ -136,15 +184,14 @@ class Astolfi(BaseController):
                 f"k_beta - 2/pi k_rho > 0, got {self.params()}"
             )
 
-    def check_dimensions(self, n, m):
-        _check_unicycle(self.name, n, m)
+    @property
+    def turn_gain(self):
+        return self.k_alpha  # omega = k_alpha alpha + k_beta beta, beta = -theta = 0
 
-    def command(self, e, J, f, limits=None):
-        rho, alpha, theta = polar_error(e, J)
+    def law(self, rho, alpha, theta):
         beta = -theta
         back = (np.abs(alpha) > np.pi / 2) if self.reverse else np.zeros_like(rho, dtype=bool)
         alpha = np.where(back, wrap(alpha + np.pi), alpha)
         beta = np.where(back, wrap(beta + np.pi), beta)
         v = np.where(back, -1.0, 1.0) * self.k_rho * rho
-        u = np.stack([v, self.k_alpha * alpha + self.k_beta * beta], axis=-1)
-        return u - drift_feedforward(J, f)
+        return np.stack([v, self.k_alpha * alpha + self.k_beta * beta], axis=-1)
