@@ -8,9 +8,14 @@ time on up to that moment, and its final error is the one at that moment.
 
 Beside that yes-or-no, practical stability is measured by the neighbourhood a point holds:
 Delta, per measure, the largest value of the measure over the final window, the last
-FINAL_WINDOW of the horizon's steps (every physics step counted), and the time to enter
-it, the first recorded sample from which every measure stays within its Delta to the end
-(resolved to the recorded samples' spacing, at most horizon / record_samples).
+FINAL_WINDOW of the horizon's steps (every physics step counted) - the ultimate bound - and
+the time to reach it: the first recorded sample from which every measure stays within
+max(NEIGHBOURHOOD_FACTOR x Delta, its tolerance) to the end (resolved to the recorded
+samples' spacing, at most horizon / record_samples). Not Delta itself: a decaying error is
+within its own final-window maximum from the window's start on, whatever the controller,
+so that time would measure the horizon. A run settling on a neighbourhood (drift) reaches
+twice its bound when its transient has decayed to the bound's size; a run whose error
+decays to zero reaches its tolerance, the time it converges. docs/method.md, "Delta".
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import math
 import numpy as np
 
 FINAL_WINDOW = 0.25  # the last quarter of the horizon: where Delta is measured
+NEIGHBOURHOOD_FACTOR = 2.0  # reached: within this many times Delta (or the tolerance)
 
 
 class Tracker:
@@ -58,12 +64,13 @@ class Tracker:
         self.sample_steps.append(k)
         self.samples.append(np.array(measured))
 
-    def time_to_neighbourhood(self, delta: np.ndarray) -> np.ndarray:
-        """Per point, the first sampled time from which every measure stays <= its Delta."""
+    def time_to_neighbourhood(self, bound: np.ndarray) -> np.ndarray:
+        """Per point, the first sampled time from which every measure stays <= its bound
+        (B, M)."""
         if not self.samples:
-            return np.full(len(delta), np.nan)
+            return np.full(len(bound), np.nan)
         m = np.stack(self.samples)  # (R, B, M): a contiguous copy per sample
-        bound = delta * (1 + 1e-12)
+        bound = bound * (1 + 1e-12)
         outside = (m > bound).any(axis=-1)  # (R, B)
         R = len(outside)
         last = np.where(outside.any(axis=0), R - 1 - np.argmax(outside[::-1], axis=0), -1)
@@ -123,7 +130,9 @@ class Tracker:
         )
         enter = np.where(
             np.isfinite(delta).all(axis=1),
-            self.time_to_neighbourhood(np.nan_to_num(delta, nan=np.inf)),
+            self.time_to_neighbourhood(
+                np.maximum(NEIGHBOURHOOD_FACTOR * np.nan_to_num(delta, nan=np.inf), self.tolerance)
+            ),
             np.nan,
         )
         out = {

@@ -31,7 +31,7 @@ def table(summary: dict) -> str:
     window = all("neighbourhood" in s for s in summary["controllers"].values())
     if window:  # Delta: the measure's max over the last quarter of the horizon
         head += [f"{m} Delta p50/p90/max [{u}]" for m, u in units.items()]
-        head.append("t enter Delta p50 [s]")
+        head.append("t reach 2 Delta p50 [s]")  # or the tolerance (metrics)
     head += ["effort median [J]", "saturated steps"]
     rows = []
     for name, s in summary["controllers"].items():

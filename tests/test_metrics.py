@@ -1,31 +1,54 @@
-"""The practical-stability records: Delta over the final window, and the time to enter it."""
+"""The practical-stability records: Delta over the final window, and the time to reach it."""
 
 import numpy as np
+import pytest
 
 from nsa.metrics import Tracker
 
+DT, STEPS = 0.5, 40  # a 20 s horizon; the final window is 15-20 s
 
-def test_delta_and_the_time_to_enter_it():
-    """Two measures, eight steps (the final window: steps 6-8). Point 0 settles by step 3
-    and holds; point 1's second measure leaves its final Delta at step 5, so it enters
-    only after that; point 2 is never in range of its Delta before the window."""
-    t = Tracker(3, np.array([10.0, 10.0]), dt=0.5, horizon_steps=8)
-    series = {  # step: (point 0, point 1, point 2) measures
-        0: [[5, 5], [5, 5], [9, 9]],
-        1: [[3, 1], [2, 2], [9, 9]],
-        2: [[2, 1], [1, 1], [9, 9]],
-        3: [[1, 1], [1, 1], [9, 9]],
-        4: [[1, 1], [1, 1], [9, 9]],
-        5: [[1, 1], [1, 3], [9, 9]],
-        6: [[1, 0.5], [1, 1], [9, 9]],
-        7: [[0.5, 0.5], [1, 1], [9, 9]],
-        8: [[0.5, 0.5], [0.5, 1], [1, 1]],
-    }
-    for k, m in series.items():
-        m = np.array(m, dtype=float)
-        t.observe(k, m)
-        t.sample(k, m)
-    rec = t.records(np.array(series[8], dtype=float), np.zeros(3, bool))
-    np.testing.assert_array_equal(rec["neighbourhood"], [[1, 0.5], [1, 1], [9, 9]])
-    # point 0: every measure within (1, 0.5) from step 6 on (step 5's 1 > 0.5 is outside)
-    np.testing.assert_allclose(rec["time_to_neighbourhood"], [6 * 0.5, 6 * 0.5, 0.0])
+
+def track(series: np.ndarray, tolerance: float) -> dict:
+    """The records of one measure per point, `series` (STEPS + 1, B), sampled every step."""
+    t = Tracker(series.shape[1], np.array([tolerance]), dt=DT, horizon_steps=STEPS)
+    for k, m in enumerate(series):
+        t.observe(k, m[:, None])
+        t.sample(k, m[:, None])
+    return t.records(series[-1][:, None], np.zeros(series.shape[1], bool))
+
+
+def test_delta_is_the_largest_value_over_the_final_quarter():
+    time = np.arange(STEPS + 1) * DT
+    bump = np.where(time == 16.0, 3.0, 0.1)  # one excursion inside the window
+    late = np.where(time == 14.5, 3.0, 0.1)  # one just before it
+    rec = track(np.stack([bump, late], axis=1), tolerance=0.01)
+    np.testing.assert_array_equal(rec["neighbourhood"][:, 0], [3.0, 0.1])
+
+
+@pytest.mark.parametrize(
+    "size, tau, offset, expected",
+    [
+        (1.0, 1.0, 0.0, 5.0),  # fast decay to zero: within the tolerance 0.01 from ln(100) s
+        # slow: converges at 4 ln(100) = 18.4 s, inside the final window, so Delta = e^-3.75
+        # is above the tolerance, and 2 Delta is reached from 4 ln(21.3) = 12.2 s
+        (1.0, 4.0, 0.0, 12.5),
+        (3.0, 1.0, 0.5, 2.0),  # settles on 0.5: within 2 Delta = 1 from ln(6) = 1.8 s
+        (3.0, 3.0, 0.5, 5.5),  # settles slowly: from 3 ln(6) = 5.4 s
+        # too slow for the horizon: Delta = 3 e^-3.75, within 2 Delta from 4 ln(21.3) s
+        (3.0, 4.0, 0.0, 12.5),
+    ],
+)
+def test_the_time_to_reach_the_neighbourhood_tells_fast_from_slow(size, tau, offset, expected):
+    """Errors decaying at e^(-t / tau), to zero or to an offset. Within Delta itself every
+    one of them would be from the final window's start, 15 s, whatever tau: the time to
+    reach the neighbourhood is that of max(2 Delta, tolerance), resolved to the samples."""
+    time = np.arange(STEPS + 1) * DT
+    series = (offset + size * np.exp(-time / tau))[:, None]
+    rec = track(series, tolerance=0.01)
+    assert rec["time_to_neighbourhood"][0] == pytest.approx(expected)
+
+
+def test_a_run_that_stays_outside_reaches_its_neighbourhood_at_once():
+    """A stalled error (IKC on the null line) is its own neighbourhood from the start."""
+    rec = track(np.full((STEPS + 1, 1), 2.0), tolerance=0.01)
+    assert rec["neighbourhood"][0, 0] == 2.0 and rec["time_to_neighbourhood"][0] == 0.0
