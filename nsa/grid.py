@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.errors import GridError
+from nsa.errors import GridError, check_keys
 
 
 @dataclass(frozen=True)
@@ -52,13 +52,12 @@ class Grid:
     seed: int = 0
 
     def validate(self, state_names: tuple[str, ...]) -> None:
+        check_keys(self.components, state_names, "grid [initial]", GridError)
         missing = [s for s in state_names if s not in self.components]
-        extra = [s for s in self.components if s not in state_names]
-        if missing or extra:
+        if missing:
             raise GridError(
-                f"grid components must be exactly {', '.join(state_names)}"
-                + (f"; missing {', '.join(missing)}" if missing else "")
-                + (f"; unknown {', '.join(extra)}" if extra else "")
+                f"grid [initial] must give every one of {', '.join(state_names)}; "
+                f"missing {', '.join(missing)}"
             )
         for name, value in self.components.items():
             if not isinstance(value, Axis) and not np.isfinite(value):

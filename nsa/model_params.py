@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.errors import SpecError
+from nsa.errors import SpecError, check_keys
 from nsa.gl import import_mujoco
 
 mujoco = import_mujoco()
@@ -67,9 +67,9 @@ class ModelParam:
         table; or, from a summary's benchmark entry, the parameter with values None."""
         if not isinstance(table, dict):
             raise SpecError(f"{source}: [model.{name}] must be a table")
-        unknown = set(table) - {"field", "elements", "column", "mode", *MODES}
-        if unknown:
-            raise SpecError(f"{source}: model.{name}: unknown keys {', '.join(sorted(unknown))}")
+        check_keys(
+            table, ("field", "elements", "column", "mode", *MODES), f"{source}: model.{name}"
+        )
         given = [m for m in MODES if m in table]
         mode = table.get("mode")
         if mode is None and len(given) != 1:

@@ -18,6 +18,7 @@ one benchmark tagged `default`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -26,13 +27,32 @@ from pathlib import Path
 import numpy as np
 
 from nsa.control import BaseController, controller_class
-from nsa.errors import BenchmarkError, ControllerError, GridError, SpecError
+from nsa.errors import BenchmarkError, ControllerError, GridError, SpecError, check_keys
 from nsa.grid import Axis, Grid
 from nsa.model_params import ModelParam, ModelValues, check_values
 from nsa.sensing import Sensing
 from nsa.systems import System
 
 DEFAULT_TAG = "default"
+# The keys and tables a benchmark file may have (module docstring).
+FILE_KEYS = (
+    "system",
+    "name",
+    "description",
+    "tags",
+    "ci_size",
+    "horizon",
+    "target",
+    "initial",
+    "samples",
+    "seed",
+    "tolerance",
+    "sensing",
+    "limits",
+    "parameters",
+    "model",
+    "controllers",
+)
 LIMITING = ("scale", "clip")  # how the runner brings a command into the actuators' ranges
 
 
@@ -91,13 +111,13 @@ class Benchmark:
         if values is not None:
             for j, (name, param) in enumerate(self.model.items()):
                 check_values(name, param, values.values[:, j])
-        if set(self.target) != set(system.state_names):
-            raise SpecError(f"target must give exactly {', '.join(system.state_names)}")
+        check_keys(self.target, system.state_names, "target")
+        _check_given(self.target, system.state_names, "target")
         if not all(math.isfinite(v) for v in self.target.values()):
             raise SpecError(f"target must be finite, got {self.target}")
         names = [m.name for m in system.measures]
-        if set(self.tolerance) != set(names):
-            raise SpecError(f"tolerance must give exactly {', '.join(names)}")
+        check_keys(self.tolerance, names, "tolerance")
+        _check_given(self.tolerance, names, "tolerance")
         for name, tol in self.tolerance.items():
             if not (math.isfinite(tol) and tol > 0):
                 raise SpecError(f"tolerance {name} must be positive and finite, got {tol}")
@@ -151,6 +171,9 @@ class Benchmark:
                 cls = controller_class(str(kind))
             except ControllerError as err:
                 raise ControllerError(f"controller {label}: {err}") from None
+            if dataclasses.is_dataclass(cls):  # a misspelt gain must not fall to its default
+                names = [f.name for f in dataclasses.fields(cls)] + ["type", "limiting"]
+                check_keys(gains, names, f"controller {label}", ControllerError)
             try:
                 out[label] = cls(**gains)
             except TypeError as err:
@@ -245,15 +268,42 @@ class Benchmark:
         )
 
 
+def _check_given(given: dict, names, where: str) -> None:
+    missing = [n for n in names if n not in given]
+    if missing:
+        raise SpecError(
+            f"{where} must give every one of {', '.join(names)}; missing {', '.join(missing)}"
+        )
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _component(name: str, value) -> float | Axis:
+    """A grid component: a number, or an axis {min, max, num} with a whole num."""
     if isinstance(value, dict):
+        check_keys(value, ("min", "max", "num"), f"grid axis {name}", GridError)
+        missing = [k for k in ("min", "max", "num") if k not in value]
+        if missing:
+            raise GridError(
+                f"grid axis {name} needs min, max and num; missing {', '.join(missing)}"
+            )
+        if not (_number(value["min"]) and _number(value["max"])):
+            raise GridError(
+                f"grid axis {name}: min and max must be numbers, got "
+                f"{value['min']!r} and {value['max']!r}"
+            )
+        num = value["num"]
+        if not isinstance(num, int) or isinstance(num, bool):
+            raise GridError(f"grid axis {name}: num must be a whole number, got {num!r}")
         try:
-            return Axis(float(value["min"]), float(value["max"]), int(value["num"]))
-        except (KeyError, TypeError, ValueError):
-            raise GridError(f"grid axis {name} needs numbers min, max and num") from None
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return Axis(float(value["min"]), float(value["max"]), num)
+        except GridError as err:
+            raise GridError(f"grid axis {name}: {err}") from None
+    if _number(value):
         return float(value)
-    raise GridError(f"grid component {name} must be a number or {{min, max, num}}")
+    raise GridError(f"grid component {name} must be a number or {{min, max, num}}, got {value!r}")
 
 
 def _swept_controllers(controllers: dict, source: str) -> dict[str, dict]:
@@ -299,9 +349,7 @@ def _whole(value, what: str, source: str) -> int | None:
 
 def _sensing(table: dict, source: str) -> Sensing:
     """The `[sensing]` table: control_period, delay (s), noise = {component = std}, seed."""
-    unknown = set(table) - {"control_period", "delay", "noise", "seed"}
-    if unknown:
-        raise SpecError(f"{source}: unknown sensing settings {', '.join(sorted(unknown))}")
+    check_keys(table, ("control_period", "delay", "noise", "seed"), f"{source}: [sensing]")
     period = table.get("control_period")
     return Sensing(
         control_period=None if period is None else float(period),
@@ -319,6 +367,7 @@ def load_benchmark(path: Path) -> Benchmark:
         raise SpecError(f"cannot read benchmark file {path}: {err.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise SpecError(f"{path}: not valid TOML: {err}") from None
+    check_keys(data, FILE_KEYS, str(path))
     return benchmark_from_dict(data, str(path))
 
 

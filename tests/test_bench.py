@@ -93,18 +93,40 @@ GOOD = benchmark_path(get_system("unicycle")).read_text()
             ("K = [1.0, 1.0, 1.0]\nkK = 0.35\nkN", "K = [1.0, 1.0]\nkK = 0.35\nkN"),
             "controller nsa: K has 2 gains, the state 3 components",
         ),
-        (("kK = 0.35\n", "kK = 0.35\nkX = 1.0\n"), "unexpected keyword argument 'kX'"),
+        (
+            ("kK = 0.35\n", "kK = 0.35\nkX = 1.0\n"),
+            "controller ikc: unknown key 'kX'; did you mean 'kK'?",
+        ),
         (('tags = ["default", "paper", "ci"]', 'tags = "default"'), "tags must be a list"),
         (("ci_size = 5", "ci_size = 0"), "ci_size must be at least 1"),
         (("[target]", "[sensing]\ndelay = 0.001\n\n[target]"), "whole number of physics steps"),
-        (("[target]", "[sensing]\nlag = 1\n\n[target]"), "unknown sensing settings lag"),
+        (("[target]", "[sensing]\nlag = 1\n\n[target]"), "[sensing]: unknown key 'lag'"),
         (("[target]", "[limits]\nleft_wheel = [5.0, -5.0]\n\n[target]"), "needs lo < hi"),
         (("[target]", "[limits]\nleft_wheel = [nan, 5.0]\n\n[target]"), "needs lo < hi"),
         (("[target]", "[limits]\nleft_wheel = 3\n\n[target]"), "must be [lo, hi]"),
         (("[target]", "[limits]\nwheel = [-1.0, 1.0]\n\n[target]"), "no actuator 'wheel'"),
         (("[target]", "[limits]\nscale = -1\n\n[target]"), "scale must be a positive"),
         (("kK = 0.35\n", 'kK = 0.35\nlimiting = "squash"\n'), "limiting must be one of"),
-        (("[target]", "[goal]"), "missing 'target'"),
+        (("[target]", "[goal]"), "unknown key 'goal'"),
+        # misspelt keys and tables are refused with the nearest valid name, never ignored
+        (("horizon = 30.0", "horizn = 5.0"), "unknown key 'horizn'; did you mean 'horizon'?"),
+        (("[target]", "[limit]\nscale = 0.5\n\n[target]"), "did you mean 'limits'?"),
+        (("heading = 60.0", "headng = 60.0"), "target: unknown key 'headng'; did you mean"),
+        (("position = 0.01", "positon = 0.01"), "tolerance: unknown key 'positon'"),
+        (("heading = 90.0", "headin = 90.0"), "grid [initial]: unknown key 'headin'"),
+        (("max = 2.0, num = 15 }", "max = 2.0, num = 15, step = 1 }"), "grid axis x: unknown key"),
+        (("heading = 60.0", "heading = 60.0\nz = 1.0"), "target: unknown key 'z'"),
+        # counts are whole numbers, bounds ordered and finite, each said as such
+        (
+            ("max = 2.0, num = 15 }", "max = 2.0, num = 2.7 }"),
+            "num must be a whole number, got 2.7",
+        ),
+        (("x = { min = -2.0, max = 2.0", "x = { min = 3.0, max = 2.0"), "grid axis x: axis max"),
+        (("x = { min = -2.0, max = 2.0", "x = { min = nan, max = 2.0"), "must be finite"),
+        (
+            ("x = { min = -2.0, max = 2.0", 'x = { min = "a", max = 2.0'),
+            "min and max must be numbers",
+        ),
     ],
 )
 def test_malformed_grid_file(tmp_path, edit, needle):
