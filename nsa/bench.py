@@ -77,6 +77,14 @@ def parser() -> argparse.ArgumentParser:
         metavar="K",
         help="after the sweep, render videos of its K most telling runs",
     )
+    p.add_argument(
+        "--marginal",
+        type=int,
+        default=0,
+        metavar="K",
+        help="also run every start moved by 1e-9 of the grid's scale in K random directions, "
+        "and report the points whose outcome changes (marginal); default 0: no check",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -153,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError(f"--render needs K >= 0, got {args.render}")
         if args.threads is not None and args.threads < 0:
             raise UsageError(f"--threads must be 0 (all CPUs) or more, got {args.threads}")
+        if args.marginal < 0:
+            raise UsageError(f"--marginal needs K >= 0, got {args.marginal}")
         if not (math.isfinite(args.record_mb) and args.record_mb > 0):
             raise UsageError(f"--record-mb must be positive and finite, got {args.record_mb}")
         check_scale_options(args)
@@ -174,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
                 progress=not args.quiet,
                 command=results.command_line(argv),
                 benchmark_file=spec,
+                marginal=args.marginal,
             )
         finally:
             backend.close()

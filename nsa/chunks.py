@@ -68,7 +68,7 @@ def _fault(folder: Path, chunk: Chunk, kind: str) -> bool:
 
 def run_chunk(task: dict) -> str:
     """Run one chunk (task: chunk, system, benchmark JSON, model_file, threads, record_mb,
-    total_points, folder, fingerprint) and write its result file; returns its id."""
+    total_points, folder, fingerprint, marginal) and write its result file; its id."""
     from nsa.sweep import run_block  # MuJoCo is loaded in the worker, when it works
 
     chunk = Chunk(**task["chunk"])
@@ -88,6 +88,7 @@ def run_chunk(task: dict) -> str:
         record_mb=task["record_mb"],
         progress=task.get("progress", False),
         total_points=task["total_points"],
+        marginal=task["marginal"],
     )
     meta = {"chunk": chunk.to_json(), "fingerprint": task["fingerprint"], "error": r.error}
     arrays = {f"record.{k}": v for k, v in r.records.items()}

@@ -33,6 +33,9 @@ def table(summary: dict) -> str:
         head += [f"{m} Delta p50/p90/max [{u}]" for m, u in units.items()]
         head.append("t reach 2 Delta p50 [s]")  # or the tolerance (metrics)
     head += ["effort median [J]", "saturated steps"]
+    checked = any(s.get("marginal") is not None for s in summary["controllers"].values())
+    if checked:  # whether each outcome survives its start moved by 1e-9 (nsa.marginal)
+        head.append("robust / marginal")
     rows = []
     for name, s in summary["controllers"].items():
         row = [
@@ -55,6 +58,9 @@ def table(summary: dict) -> str:
             fmt(s["effort"]["median"]),
             "-" if s["saturation"] is None else f"{100 * s['saturation']:.1f}%",
         ]
+        if checked:
+            k = s.get("marginal")
+            row.append("-" if k is None else f"{s['n'] - k['n']} / {k['n']}")
         rows.append(row)
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -109,6 +115,15 @@ def render(summary: dict) -> str:
             )
         for reason, count in s.get("failures", {}).items():
             lines.append(f"- {name}: {count} diverged: {reason}")
+        if s.get("marginal") and s["marginal"]["n"]:
+            names = ", ".join(s["marginal"]["components"])
+            starts = "; ".join(
+                "(" + ", ".join(f"{v:.4g}" for v in p) + ")" for p in s["marginal"]["points"]
+            )
+            lines.append(
+                f"- {name}: {s['marginal']['n']} marginal points, whose outcome changes with "
+                f"the start moved by 1e-9 of the grid's scale, ({names}) = {starts}"
+            )
         for reason, count in s.get("unreachable", {}).items():
             lines.append(
                 f"- {name}: {count} points cannot hold the target ({reason}): "

@@ -122,16 +122,16 @@ def point_normals(seed: int, points: np.ndarray, draw: int, n: int) -> np.ndarra
 class Measurement:
     """What the controller is given: the true observation `lag` steps late, plus noise.
 
-    The noise of point i at its d-th reading is drawn from (seed, first + i, d) alone
-    (point_normals), whatever batch the point runs in."""
+    The noise of a start at its d-th reading is drawn from (seed, its global index in the
+    sweep, d) alone (point_normals), whatever batch it runs in."""
 
-    def __init__(self, system: System, sensing: Sensing, B: int, first: int = 0):
+    def __init__(self, system: System, sensing: Sensing, points: np.ndarray):
         self.lag = sensing.delay_steps(system.dt)
         self.past: deque[Observation] = deque(maxlen=self.lag + 1)
         self.std = system.to_internal(sensing.noise_std(system.state_names))
         self.noisy = bool(self.std.any())
         self.seed = sensing.seed
-        self.points = first + np.arange(B)  # global indices of the batch's points
+        self.points = points  # the global index of each start of the batch
         self.draws = 0
 
     def record(self, obs: Observation) -> None:
@@ -164,7 +164,7 @@ def rollout(
     lanes: int | None = None,
     progress: bool = True,
     desc: str | None = None,
-    first_point: int = 0,
+    points: np.ndarray | None = None,
     observer: Callable[[int, mujoco.batch.Batch, np.ndarray], None] | None = None,
     model_values: ModelValues | None = None,
 ) -> Rollout:
@@ -183,8 +183,9 @@ def rollout(
     States are recorded every few steps: at most `record_samples` per simulation and at
     most `record_mb` megabytes in all, whichever is coarser. `observer(k, batch, diverged)`,
     if given, sees the batch after every step k (k = 0 before the first) and which
-    simulations have diverged by then, e.g. to render frames. `first_point`: the global
-    index of x0[0] in its sweep, which keys each point's sensor noise (Measurement).
+    simulations have diverged by then, e.g. to render frames. `points` (B,): the global
+    index of each start in its sweep (default 0 to B - 1), which keys its sensor noise
+    (Measurement): a start run twice with one index senses the same noise.
     `model_values`: per-simulation model parameters (one row per start), written into the
     Batch with Batch.expand; each lane takes its own starts' rows.
     """
@@ -194,6 +195,9 @@ def rollout(
         raise ValueError(f"limiting must be one of {', '.join(LIMITING)}, got {limiting!r}")
     x0 = np.atleast_2d(np.asarray(x0, dtype=float))
     B, n = x0.shape[0], system.n
+    points = np.arange(B) if points is None else np.asarray(points)
+    if points.shape != (B,):
+        raise ValueError(f"points has shape {points.shape} for {B} starts")
     if x0.shape[1] not in (n, len(system.initial_names)):
         raise ValueError(
             f"{system.name}: initial conditions need {n} state components, "
@@ -239,7 +243,7 @@ def rollout(
             max(1, threads // lanes) if lanes > 1 else nthread,
             bar if i == 0 else None,
             observer,
-            first_point + int(part[0]) if len(part) else first_point,
+            points[part],
             None if model_values is None else model_values.take(part),
         )
 
@@ -333,12 +337,12 @@ def _closed_loop(
     nthread: int,
     bar,
     observer,
-    first_point: int,
+    points: np.ndarray,
     model_values: ModelValues | None = None,
 ) -> Rollout:
     """One lane of `rollout`: the starts x0 in one Batch, stepped `steps` times, the
     states recorded at the steps `sampled`; `bar`, if given, shows its progress;
-    `first_point` is the global index of x0's first start (for its sensing noise)."""
+    `points` are the starts' global indices (for their sensing noise)."""
     B, n = x0.shape[0], system.n
     model = system.model
     hold = sensing.hold_steps(system.dt)

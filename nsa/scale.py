@@ -38,13 +38,14 @@ class Outcome:
     stats: dict[str, int] = field(default_factory=dict)
 
 
-def identity(system: System, bench: Benchmark, record_mb: float) -> dict:
+def identity(system: System, bench: Benchmark, record_mb: float, marginal: int = 0) -> dict:
     """What makes a sweep this sweep: its chunks' results depend on these and only these."""
     return {
         "system": system_ref(system),
         "benchmark": bench.to_json(),
         "model_sha256": None if system.source is None else _hash_with_includes(system.source),
         "record_mb": record_mb,
+        "marginal": marginal,
     }
 
 
@@ -70,8 +71,9 @@ def run(
     progress: bool = True,
     command: str = "",
     benchmark_file: Path | None = None,
+    marginal: int = 0,
 ) -> Outcome:
-    ident = identity(system, bench, record_mb)
+    ident = identity(system, bench, record_mb, marginal)
     folder = Path(out) / "chunks"
     folder.mkdir(parents=True, exist_ok=True)
     initial = bench.initial_states(system)
@@ -110,6 +112,7 @@ def run(
         "folder": str(folder),
         "fingerprint": manifest.fingerprint,
         "progress": progress and backend.in_process,
+        "marginal": marginal,
     }
     stats.update(_execute(todo, task, backend, manifest, retries, parts, progress))
     failed = {c.id: manifest.state[c.id]["error"] for c in todo if c.id not in parts}

@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from nsa import provenance
+from nsa.errors import ResourceError
+from nsa.marginal import grid_scale, perturbed
 from nsa.metrics import summarize
 from nsa.rollout import Rollout, rollout
 from nsa.spec import Benchmark, benchmark_from_dict
@@ -35,11 +37,14 @@ def run_block(
     record_mb: float = 64.0,
     progress: bool = False,
     total_points: int | None = None,
+    marginal: int = 0,
 ) -> Rollout:
     """Controller `label` of `benchmark` (Benchmark.to_json) on starts [start, stop), on
     the system's own model or on the MJCF `model_file`. With `total_points` (the sweep's
     size) the block records the samples the whole sweep in one batch would, so that blocks
-    merge into exactly that sweep's records."""
+    merge into exactly that sweep's records. With `marginal` = k, each start also runs k
+    times moved far below any sensor's resolution (nsa.marginal), and the records say
+    which points' outcomes changed (`marginal`)."""
     bench = benchmark_from_dict(benchmark, f"benchmark {benchmark.get('name')}")
     system = bench.make_system(get_system(system_name), model_file)
     x0 = bench.initial_states(system)[start:stop]
@@ -48,7 +53,17 @@ def run_block(
         model_values = model_values.take(np.arange(len(model_values.values))[start:stop])
     if total_points is not None:
         record_mb = block_record_mb(system, bench.horizon, len(x0), total_points, record_mb)
-    return rollout(
+    points = start + np.arange(len(x0))  # global indices: they key the sensing noise
+    if marginal:  # k copies, each start moved, beside the starts in the same batch
+        scale = system.to_internal(grid_scale(bench.grid, system.initial_names))
+        x0 = np.concatenate([x0, *(perturbed(x0, scale, points, k) for k in range(marginal))])
+        points = np.tile(points, marginal + 1)  # a moved start senses its own start's noise
+        if model_values is not None:
+            model_values = model_values.take(
+                np.tile(np.arange(len(model_values.values)), marginal + 1)
+            )
+        record_mb *= marginal + 1  # the samples of the unchecked block
+    r = rollout(
         system,
         bench.build_controllers()[label],
         x0,
@@ -60,10 +75,17 @@ def run_block(
         record_mb=record_mb,
         nthread=threads,
         progress=progress,
-        desc=f"{system.name}/{label} ({len(x0)} points)",
-        first_point=start,
+        desc=f"{system.name}/{label} ({len(points)} points)",
+        points=points,
         model_values=model_values,
     )
+    if not marginal:
+        return r
+    n = len(x0) // (marginal + 1)
+    outcomes = r.records["converged"].reshape(marginal + 1, n)
+    out = r.take(slice(0, n))
+    out.records["marginal"] = (outcomes[1:] != outcomes[0]).any(axis=0)
+    return out
 
 
 RECORD_SAMPLES = 400  # rollout's default record_samples
@@ -97,6 +119,20 @@ def null_line_distance(system: System, target: np.ndarray, final_state: np.ndarr
     return {"median": float(np.median(dist)), "max": float(dist.max())} if dist.size else None
 
 
+def marginal_points(system: System, bench: Benchmark, records: dict) -> dict | None:
+    """How many points' outcomes hinge on the last bits, and their initial states (file
+    units); None where the sweep did not check (nsa.marginal)."""
+    if "marginal" not in records:
+        return None
+    where = np.flatnonzero(records["marginal"])
+    initial = system.to_display(bench.initial_states(system)[where])
+    return {
+        "n": int(where.size),
+        "components": list(system.initial_names),
+        "points": initial.tolist(),
+    }
+
+
 def _hash_with_includes(path: Path) -> str:
     """sha256 of an MJCF file and, in order, of every file it includes."""
     digest = hashlib.sha256()
@@ -127,6 +163,7 @@ def summarize_sweep(
         if "sweep" in bench.controllers[label]:  # a setting a gain sweep expanded
             s["sweep"] = bench.controllers[label]["sweep"]
         s["null_line_distance"] = null_line_distance(system, target, r.records["final_state"])
+        s["marginal"] = marginal_points(system, bench, r.records)
         if r.error is not None:  # only where it failed: earlier summaries stay as they were
             s["controller_error"] = r.error
         summaries[label] = s
@@ -160,9 +197,10 @@ def sweep(
     threads: int = 0,
     record_mb: float = 64.0,
     progress: bool = True,
+    marginal: int = 0,
 ) -> tuple[dict, np.ndarray, dict[str, Rollout]]:
     """Run every controller of `bench` over its grid: the summary, the initial states
-    (file units) and the rollouts by controller label."""
+    (file units) and the rollouts by controller label; `marginal` as in run_block."""
     model_file = None if system.source is None else str(system.source)
     rollouts = {
         label: run_block(
@@ -173,6 +211,7 @@ def sweep(
             threads=threads,
             record_mb=record_mb,
             progress=progress,
+            marginal=marginal,
         )
         for label in bench.controllers
     }
