@@ -26,6 +26,30 @@ class InProcess(Executor):
         return future
 
 
+CONNECT_TIMEOUT_S = 5  # a scheduler answers within milliseconds when it is there
+
+
+def _connect(address: str):
+    """A Dask client of the scheduler at `address`, or a one-line UsageError within
+    CONNECT_TIMEOUT_S where none answers (Dask's own wait is 30 s, then a traceback)."""
+    import logging
+
+    from distributed import Client
+
+    log = logging.getLogger("distributed")
+    level = log.level
+    log.setLevel(logging.CRITICAL)  # its retries would print a page
+    try:
+        return Client(address, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as err:
+        why = " ".join(str(err).split())
+        raise UsageError(
+            f"--scheduler {address}: no Dask scheduler answers there ({why})"
+        ) from None
+    finally:
+        log.setLevel(level)
+
+
 class Backend:
     def __init__(self, kind: str, workers: int, scheduler: str | None = None):
         self.kind, self.workers, self.scheduler = kind, workers, scheduler
@@ -37,6 +61,8 @@ class Backend:
                 raise UsageError(
                     "--backend dask needs Dask: pip install 'nsa[dask]' (dask[distributed])"
                 ) from None
+            if scheduler is not None:  # now, so that a wrong address fails before anything
+                self._client = _connect(scheduler)
 
     @property
     def in_process(self) -> bool:

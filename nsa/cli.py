@@ -12,6 +12,7 @@ from nsa.errors import ControllerError, UsageError
 from nsa.grid import Axis
 from nsa.sensing import Sensing
 from nsa.spec import Benchmark, benchmark_path, load_benchmark
+from nsa.sweep import check_memory
 from nsa.systems import SYSTEMS, System, get_system
 
 
@@ -167,5 +168,7 @@ def configure(args: argparse.Namespace) -> tuple[System, Benchmark, Path]:
         sensing=sensing_overrides(args, bench.sensing),
         extra_controllers=plugin_controllers(args),
     )
+    points = bench.grid.size(bench.grid_names(system))  # before a grid too big is built
+    check_memory(points, len(bench.controllers), getattr(args, "record_mb", 64.0))
     bench.check(system)
     return system, bench, spec

@@ -6,6 +6,7 @@ them into the system's internal units.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +67,14 @@ class Grid:
             raise GridError(f"samples must be at least 1, got {self.samples}")
         if self.seed < 0:
             raise GridError(f"seed must be non-negative, got {self.seed}")
+
+    def size(self, state_names: tuple[str, ...]) -> int:
+        """How many initial states `points` gives, without making them."""
+        if self.samples is not None:
+            return self.samples
+        return math.prod(
+            v.num for s, v in self.components.items() if s in state_names and isinstance(v, Axis)
+        )
 
     def points(self, state_names: tuple[str, ...]) -> np.ndarray:
         """The initial states (B, n) in file units, lattice order: last swept axis fastest."""

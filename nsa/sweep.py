@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import re
 from datetime import UTC, datetime
 from pathlib import Path
@@ -89,6 +90,35 @@ def run_block(
 
 
 RECORD_SAMPLES = 400  # rollout's default record_samples
+
+# What a sweep holds per point and controller (its records, merged, and points.json built
+# from them) and what a process holds before it sweeps: upper bounds of the peak that
+# docs/scaling.md measures ("Memory of a chunked sweep"). The chunks' batches are bounded
+# by the chunk size, the trajectories by --record-mb.
+POINT_BYTES = 4096
+PROCESS_MB = 400.0
+
+
+def available_mb() -> float:
+    """The memory this machine can give a new run (Linux: MemAvailable), in MB."""
+    try:
+        with open("/proc/meminfo") as f:
+            info = dict(line.split(":", 1) for line in f)
+        return int(info["MemAvailable"].split()[0]) / 1024
+    except (OSError, KeyError, ValueError):  # not Linux: the physical memory
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**20
+
+
+def check_memory(points: int, controllers: int, record_mb: float) -> None:
+    """ResourceError, before anything is built, for a sweep this machine cannot hold."""
+    need = PROCESS_MB + controllers * (points * POINT_BYTES / 2**20 + record_mb)
+    have = available_mb()
+    if need > have:
+        raise ResourceError(
+            f"{points:,} initial states x {controllers} controllers need about "
+            f"{need / 1024:,.1f} GB; this machine has {have / 1024:,.1f} GB available: "
+            "fewer points (--size, --samples, --axis) or controllers (--controllers)"
+        )
 
 
 def block_record_mb(

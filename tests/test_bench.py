@@ -168,6 +168,34 @@ def test_bad_run_options(tmp_path, args, needle):
     _one_line_error(run_cli(*SMALL, *args, "--out", str(tmp_path)), needle)
 
 
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--size", "100000"],  # 10^10 starts: the lattice alone would be a MemoryError
+        ["--samples", str(10**12)],
+        ["--axis", "x=-2:2:1000000", "--axis", "y=-2:2:1000000"],
+    ],
+)
+def test_a_sweep_too_big_for_the_machine_is_refused_before_anything_is_built(tmp_path, args):
+    proc = run_cli("unicycle", "--grid", *args, "--out", str(tmp_path), timeout=60)
+    _one_line_error(proc, "initial states", "GB", "this machine has")
+
+
+def test_an_unreachable_dask_scheduler_is_one_line_within_seconds(tmp_path):
+    pytest.importorskip("distributed", reason="dask[distributed] is not installed")
+    proc = run_cli(
+        *SMALL,
+        "--backend",
+        "dask",
+        "--scheduler",
+        "tcp://127.0.0.1:1",
+        "--out",
+        str(tmp_path),
+        timeout=25,  # Dask alone waits 30 s, then prints a traceback
+    )
+    _one_line_error(proc, "--scheduler tcp://127.0.0.1:1", "no Dask scheduler answers")
+
+
 @pytest.mark.parametrize("horizon", ["0", "-3", "inf", "nan"])
 def test_non_positive_horizon(tmp_path, horizon):
     _one_line_error(
