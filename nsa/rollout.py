@@ -55,10 +55,19 @@ class Rollout:
     error: str | None = None  # why the controller failed as a whole (it raised, or gave u
     # of the wrong shape); every point it still ran is then diverged with this reason
 
+    def take(self, index) -> Rollout:
+        """The rollout of the starts `index` (a slice or indices) alone."""
+        records = {k: v[index] for k, v in self.records.items()}
+        return Rollout(records, self.times, self.trajectory[index], self.error)
 
-def checked_command(controller: BaseController, e, J, f, limits, m: int, inputs) -> tuple:
+
+def checked_command(
+    controller: BaseController, e, J, f, limits, m: int, inputs, live: np.ndarray
+) -> tuple:
     """The controller's (u, events) for a batch, u checked to be (B, m): a plug-in's wrong
-    shape would otherwise broadcast silently, or fail deep in the runner."""
+    shape would otherwise broadcast silently, or fail deep in the runner. A u finite at no
+    `live` point (B,) is a broken controller, not a batch of singular points, and fails
+    the run as a raising one does; at some points only, those points diverge."""
     u = controller.command(e, J, f, limits)
     u, events = u if isinstance(u, tuple) else (u, None)
     u = np.asarray(u)
@@ -67,6 +76,8 @@ def checked_command(controller: BaseController, e, J, f, limits, m: int, inputs)
             f"command returned u of shape {u.shape}; expected ({len(e)}, {m}): "
             f"(points, inputs {', '.join(inputs)})"
         )
+    if live.any() and not np.isfinite(u[live]).all(axis=-1).any():
+        raise ValueError(f"command returned no finite u at any of the {live.sum()} points")
     return u, events
 
 
@@ -372,7 +383,7 @@ def _closed_loop(
         failures.mark(warnings.any(axis=1), _warning_reason(np.zeros_like(warnings), warnings))
     seen = failures.count
     alive_ids = np.flatnonzero(~failures.diverged) if seen else None  # None: all, fast path
-    sensor = Measurement(system, sensing, B, first_point)
+    sensor = Measurement(system, sensing, points)
     tracker = Tracker(B, tolerance, system.dt, steps)
     command = np.zeros((B, model.nu))
     fault = None  # the controller's failure, if it fails as a whole
@@ -430,6 +441,7 @@ def _closed_loop(
                         limits,
                         len(system.input_names),
                         system.input_names,
+                        ~(failures.diverged | scored),
                     )
                     if events is not None:
                         tracker.count(events, failures.diverged)

@@ -1,5 +1,6 @@
 """Controllers of one's own, by import path: the example of docs/controllers.md run as
-written, and every way a plug-in can fail (bad path, wrong shape, raising)."""
+written, and every way a plug-in can fail (bad path, wrong shape, raising, finite
+nowhere)."""
 
 import json
 import os
@@ -28,6 +29,16 @@ class Raises(BaseController):
     gain: float = 1.0
     def command(self, e, J, f, limits=None):
         raise RuntimeError("boom")
+
+@dataclass(frozen=True)
+class NaNs(BaseController):
+    def command(self, e, J, f, limits=None):
+        return np.full((len(e), 2), np.nan)  # finite nowhere: broken, not singular
+
+@dataclass(frozen=True)
+class Infs(BaseController):
+    def command(self, e, J, f, limits=None):
+        return np.full((len(e), 2), np.inf)
 
 class NotAController:
     pass
@@ -182,6 +193,8 @@ def test_a_gain_the_plugin_does_not_take_is_one_line(plugins):
     [
         ("WrongShape", "u of shape (4, 3); expected (4, 2): (points, inputs v, omega)"),
         ("Raises", "RuntimeError: boom"),
+        ("NaNs", "no finite u at any of the 4 points"),
+        ("Infs", "no finite u at any of the 4 points"),
     ],
 )
 def test_a_failing_plugin_loses_nothing_of_the_others(plugins, cls, needle):
