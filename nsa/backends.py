@@ -9,9 +9,26 @@ a pool is broken for good.
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 from nsa.errors import UsageError
+
+
+def exit_with_parent(parent: int, poll: float = 0.5) -> None:
+    """In a worker process: end it once its parent `parent` (pid) is gone, so that a killed
+    sweep leaves no workers simulating on. A killed parent closes nothing a busy worker
+    would notice before its chunk ends (minutes), so a daemon thread polls the parent's
+    pid; it runs beside the physics, which releases the GIL."""
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(poll)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 class InProcess(Executor):
@@ -91,7 +108,9 @@ class Backend:
         if self.kind == "local":
             # spawn: a fresh interpreter per worker, no forked MuJoCo or thread state
             ctx = multiprocessing.get_context("spawn")
-            return ProcessPoolExecutor(self.workers, mp_context=ctx)
+            return ProcessPoolExecutor(
+                self.workers, mp_context=ctx, initializer=exit_with_parent, initargs=(os.getpid(),)
+            )
         if self._client is None:
             from distributed import Client, LocalCluster
 

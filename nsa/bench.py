@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -17,6 +18,7 @@ from nsa import __version__, cli, report, results, scale
 from nsa.backends import Backend
 from nsa.cli import OneLineParser, UsageError, add_benchmark_options, configure
 from nsa.errors import BenchmarkError
+from nsa.manifest import Manifest
 from nsa.spec import DEFAULT_TAG, benchmark_files, load_benchmark
 from nsa.systems import get_system
 
@@ -116,7 +118,8 @@ def add_scale_options(p: argparse.ArgumentParser) -> None:
         "--resume",
         type=Path,
         metavar="DIR",
-        help="continue the interrupted sweep in DIR (same options as it was started with)",
+        help="continue the interrupted sweep in DIR, with the options it was started with "
+        "(its manifest records them)",
     )
 
 
@@ -144,13 +147,54 @@ def listing(system_name: str) -> str:
     return "\n".join(lines) or f"{system.name}: no benchmark files in {system.benchmark_dir()}"
 
 
+# How a run executes, not which sweep it is: a resumed run may set these anew; every other
+# option it takes from the sweep's first command, and refuses a different value.
+RUN_OPTIONS = (
+    "resume",
+    "out",
+    "threads",
+    "workers",
+    "backend",
+    "scheduler",
+    "retries",
+    "quiet",
+    "render",
+)
+
+
+def resumed(args: argparse.Namespace) -> tuple[list[str], argparse.Namespace]:
+    """The first run's arguments of the sweep in --resume DIR (its manifest records its
+    command), with this run's RUN_OPTIONS; UsageError naming an option given here with
+    another value than the first run's."""
+    first_argv = Manifest.first_argv(args.resume)
+    p = parser()
+    first, defaults = p.parse_args(first_argv), p.parse_args([])
+    names = {a.dest: (a.option_strings or [a.dest])[0] for a in p._actions}
+    for dest, value in vars(args).items():
+        if dest in RUN_OPTIONS or value == getattr(defaults, dest):
+            continue  # not given here
+        if value != getattr(first, dest):
+            raise UsageError(
+                f"--resume {args.resume}: {names[dest]} {value!r} differs from the sweep's "
+                f"first run ({getattr(first, dest)!r}): python -m nsa.bench "
+                f"{shlex.join(first_argv)}; leave it out or give that value"
+            )
+    return first_argv, argparse.Namespace(
+        **{**vars(first), **{k: getattr(args, k) for k in RUN_OPTIONS}}
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = parser().parse_args(argv)
         if args.list:
+            if args.system is None:
+                raise UsageError("--list lists a system's benchmarks: which system?")
             print(listing(args.system))
             return 0
+        if args.resume is not None:  # the sweep in DIR, as its first command made it
+            argv, args = resumed(args)
         system, bench, spec = configure(args)
         if not args.grid:
             raise UsageError(

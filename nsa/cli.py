@@ -41,7 +41,7 @@ def number(text: str) -> float:
 
 def add_benchmark_options(p: argparse.ArgumentParser) -> None:
     """The system, its benchmark file, and the sensing a run applies."""
-    p.add_argument("system", help=f"one of: {', '.join(sorted(SYSTEMS))}")
+    p.add_argument("system", nargs="?", help=f"one of: {', '.join(sorted(SYSTEMS))}")
     p.add_argument(
         "--benchmark",
         metavar="NAME",
@@ -149,6 +149,8 @@ def plugin_controllers(args: argparse.Namespace) -> dict[str, dict]:
 def configure(args: argparse.Namespace) -> tuple[System, Benchmark, Path]:
     """The system, the benchmark as the arguments ask, and the benchmark's file; a
     BenchmarkError if anything does not fit."""
+    if args.system is None:
+        raise UsageError(f"which system? one of: {', '.join(sorted(SYSTEMS))}")
     cls = get_system(args.system)
     if args.spec is not None and args.benchmark is not None:
         raise UsageError("give --benchmark NAME or --spec FILE, not both")

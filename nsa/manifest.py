@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shlex
 from pathlib import Path
 
 from nsa.chunks import Chunk
@@ -54,6 +55,22 @@ class Manifest:
     def counts(self) -> dict[str, int]:
         states = [e["state"] for e in self.state.values()]
         return {s: states.count(s) for s in (PENDING, DONE, FAILED)}
+
+    @staticmethod
+    def first_argv(out: Path) -> list[str]:
+        """The arguments of the command that started the sweep in `out` (UsageError, one
+        line, where there is none)."""
+        path = Path(out) / NAME
+        try:
+            command = json.loads(path.read_text())["command"]
+            words = shlex.split(command)
+        except FileNotFoundError:
+            raise UsageError(f"--resume {out}: no {NAME} there; nothing to resume") from None
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise UsageError(f"--resume {out}: unreadable {NAME}: {err}") from None
+        if words[:3] != ["python", "-m", "nsa.bench"]:
+            raise UsageError(f"--resume {out}: {NAME} records no nsa.bench command: {command!r}")
+        return words[3:]
 
     @classmethod
     def load(cls, out: Path, identity: dict) -> Manifest:

@@ -8,8 +8,11 @@ summary.json (date, machine, command) says how and when it ran and differs legit
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -135,6 +138,75 @@ def test_worker_killed_mid_sweep_is_resumed(tmp_path, reference):
     same(outcome(tmp_path), reference)
 
 
+def test_a_killed_sweep_resumes_from_its_folder_alone(tmp_path, reference):
+    """`--resume DIR` needs nothing else: the manifest records the first command. An
+    option given anyway must be the first run's; how this run executes may change."""
+    died = run_cli(tmp_path, "--chunk-size", "3", fault="nsa.3-6:exit")
+    assert died.returncode == 70, died.stderr
+    again = [sys.executable, "-m", "nsa.bench", "--resume", str(tmp_path)]
+    proc = subprocess.run([*again, "--horizon", "0.2"], capture_output=True, text=True)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "--horizon 0.2 differs from the sweep's first run (0.3)" in proc.stderr
+    proc = subprocess.run(
+        [*again, "--workers", "2", "--horizon", "0.3"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "6 chunks: 4 finished before, 2 run, 0 retried, 0 failed" in proc.stdout
+    same(outcome(tmp_path), reference)
+
+
+def _alive(pid: int) -> bool:
+    """Whether process pid runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_workers_exit_when_their_sweep_is_killed(tmp_path):
+    """A sweep killed with SIGKILL (no cleanup runs) leaves no workers simulating on."""
+    sweep = subprocess.Popen(
+        [sys.executable, "-m", "nsa.bench", *SWEEP, "--horizon", "60", "--workers", "2"]
+        + ["--chunk-size", "3", "--out", str(tmp_path)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        workers = []
+        while len(workers) < 2 and time.monotonic() < deadline:  # spawn: python children
+            time.sleep(0.5)
+            workers = [
+                p for p in _children(sweep.pid) if "python" in Path(f"/proc/{p}/exe").resolve().name
+            ]
+        assert len(workers) >= 2, "the workers never started"
+        time.sleep(2)  # inside their chunks: 60 s of simulation each
+        sweep.kill()
+        sweep.wait()
+        deadline = time.monotonic() + 20
+        while any(_alive(p) for p in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not any(_alive(p) for p in workers), "workers outlived their sweep"
+    finally:
+        sweep.kill()
+        for p in _children(sweep.pid):
+            os.kill(p, signal.SIGKILL)
+
+
 def test_worker_killed_in_a_pool_is_retried(tmp_path, reference):
     done = run_cli(tmp_path, "--workers", "2", "--chunk-size", "3", fault="ikc.3-6:exit")
     assert done.returncode == 0, done.stderr
@@ -216,4 +288,4 @@ def test_resume_refuses_another_sweeps_folder(tmp_path):
     )
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
-    assert "different sweep (benchmark differ" in proc.stderr
+    assert "--horizon 0.2 differs from the sweep's first run (0.3)" in proc.stderr
