@@ -57,13 +57,19 @@ def env_trajectory(env, controller, limiting):
     return np.array(states), ts
 
 
-@pytest.mark.parametrize("name", sorted(SYSTEMS))
-def test_the_environment_runs_the_runners_trajectory(name):
+# Every controller of every system's default benchmark (the vehicle's NSA is `psc`).
+DEFAULT_CONTROLLERS = [
+    (name, label)
+    for name in sorted(SYSTEMS)
+    for label in default_benchmark(SYSTEMS[name]).controllers
+]
+
+
+@pytest.mark.parametrize("name, label", DEFAULT_CONTROLLERS)
+def test_the_environment_runs_the_runners_trajectory(name, label):
     cls = SYSTEMS[name]
     bench = default_benchmark(cls)
     system = bench.make_system(cls)
-    label = next(iter(bench.build_controllers()))
-    label = "nsa" if "nsa" in bench.controllers else label
     controller = bench.build_controllers()[label]
     x0 = bench.initial_states(system)[len(bench.initial_states(system)) // 3]
     horizon = 1.0

@@ -21,6 +21,77 @@ from nsa.systems import SYSTEMS, System, get_system, single
 mujoco = import_mujoco()
 
 
+# J and f against the simulated motion: held inputs, windows of WINDOW steps, the measured
+# rate of x against f + J u averaged over the window's ends. Once the actuators track a held
+# input (velocity servos in milliseconds, the vehicles' thrust loops in seconds) the measured
+# rate comes within 0-4% of f + J u, but for a vehicle started at rest over the ground in a
+# current: quadratic drag, whose pull vanishes with the speed through the water, drags it
+# into the current as 1 / t (its rate still 13% short after 60 s in 0.05 m/s). A column
+# swapped or a sign flipped is off by 25-450% (the input acts alone, so a flipped column
+# predicts the opposite motion). MOTION_TOLERANCE sits between, and SUSTAINED windows in
+# a row must meet it within the default benchmark's horizon.
+WINDOW, SUSTAINED, MOTION_TOLERANCE = 10, 3, 0.15
+
+
+def _sustained(errors: np.ndarray) -> np.ndarray:
+    """Per point, whether the relative errors (windows, B) stay below the tolerance for
+    SUSTAINED windows in a row at some time."""
+    run, held = np.zeros(errors.shape[1], int), np.zeros(errors.shape[1], bool)
+    for row in errors < MOTION_TOLERANCE:
+        run = np.where(row, run + 1, 0)
+        held |= run >= SUSTAINED
+    return held
+
+
+def check_motion(system: System, bench) -> None:
+    """From random starts of the benchmark's box, each input alone held at a random
+    10-30% of what the actuators allow there (either sign), the state's rate follows
+    f + J u; and the same check fails for J with two columns swapped, or one flipped."""
+    m = len(system.input_names)
+    B = 2 * m  # every input twice
+    x0 = bench.with_overrides(samples=B, seed=3).initial_states(system)
+    rng = np.random.default_rng(3)
+    u = np.eye(m)[np.arange(B) % m] * rng.choice([-1.0, 1.0], (B, 1))
+    batch = mujoco.batch.Batch(system.model, B, nthread=1)
+    batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    system.set_state(batch, x0)
+    batch.forward()
+    G, c = system.actuator_map(batch)
+    lo, hi = np.moveaxis(system.control_range(batch), -1, 0)
+    Gu = np.einsum("bij,bj->bi", G, u)
+    with np.errstate(divide="ignore", invalid="ignore"):  # the largest s in range
+        room = np.where(Gu > 0, (hi - c) / Gu, np.where(Gu < 0, (lo - c) / Gu, np.inf))
+    u *= (rng.uniform(0.1, 0.3, B) * room.min(axis=1))[:, None]
+    assert np.isfinite(u).all(), "every input must be limited somewhere"
+    variants = {  # the system's J, and two mistakes the check must catch
+        "J": lambda J: J,
+        "J, sign of column 0 flipped": lambda J: np.concatenate([-J[..., :1], J[..., 1:]], -1),
+        "J, columns 0 and 1 swapped": lambda J: J[..., [1, 0, *range(2, m)]],
+    }
+    errors = {k: [] for k in variants}
+    angular = np.asarray(system.angular, bool)
+    for _ in range(round(bench.horizon / system.dt) // WINDOW):
+        a = system.observe(batch)
+        xa, Ja, fa = a.x.copy(), a.J.copy(), a.f.copy()
+        for _ in range(WINDOW):
+            G, c = system.actuator_map(batch)
+            lo, hi = np.moveaxis(system.control_range(batch), -1, 0)
+            batch.ctrl[:] = np.clip(np.einsum("bij,bj->bi", G, u) + c, lo, hi)
+            system.before_step(batch)
+            batch.step(stage=system.observe_stage)
+        b = system.observe(batch)
+        moved = b.x - xa
+        moved[:, angular] = (moved[:, angular] + np.pi) % (2 * np.pi) - np.pi
+        rate = moved / (WINDOW * system.dt)
+        for name, mutate in variants.items():
+            pred = 0.5 * (fa + b.f) + 0.5 * np.einsum("bij,bj->bi", mutate(Ja) + mutate(b.J), u)
+            errors[name].append(np.linalg.norm(rate - pred, axis=1) / np.linalg.norm(pred, axis=1))
+    held = {name: _sustained(np.array(e)) for name, e in errors.items()}
+    assert held["J"].all(), f"{system.name}: f + J u misses the motion from {x0[~held['J']]}"
+    for name in list(variants)[1:]:
+        assert not held[name].all(), f"{system.name}: the check cannot tell {name} from J"
+
+
 def check_system(cls: type[System]) -> None:
     """What every system must do, checked on the real model."""
     system = cls()
@@ -55,6 +126,8 @@ def check_system(cls: type[System]) -> None:
         assert G.shape == (1, model.nu, m) and c.shape == (1, model.nu)
         u = np.random.default_rng(0).normal(size=(1, m))
         assert system.actuator_controls(u, single(d)).shape == (1, model.nu)
+
+    check_motion(system, bench)
 
     # a tiny sweep runs, every controller, and its records have one entry per start
     for label, controller in bench.build_controllers().items():
