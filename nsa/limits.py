@@ -175,23 +175,23 @@ def limit_command(
     f: np.ndarray,
 ) -> np.ndarray:
     """The controls (B, nu) of `command` = G u + c brought into ctrlrange (nu, 2) or
-    (B, nu, 2): clipped per actuator (`limiting="clip"`), or scaled, as a whole where the
-    point has no drift (limit_controls) and keeping the drift's cancellation where it has
-    (limit_with_drift, whose held part is the controls of the feed-forward input -J+ f).
-    A command already in range is left as it is, and each point is limited by its own
-    drift alone, whatever points share its batch. The feed-forward is computed only where
-    some point out of range has drift, for the whole batch: that costs less than
-    gathering the points that need it."""
+    (B, nu, 2): clipped per actuator (`limiting="clip"`), or scaled keeping the
+    feed-forward (limit_with_drift, whose held part is the controls of the input -J+ f
+    that cancels the drift, plus the inner loop's offset c), as a whole where even that
+    is out of range. One rule for every point, with drift or without: the limited
+    command is continuous in f, so that a drift of 1e-15 and one of exactly zero (still
+    water; a momentum that rounding leaves at 0 or not) are limited alike. A command
+    already in range is left as it is, and each point is limited by its own values
+    alone, whatever points share its batch."""
     if limiting == "clip":
         return np.clip(command, ctrlrange[..., 0], ctrlrange[..., 1])
     out = np.empty(len(command), dtype=bool)
     _outside_rows(*_rows(command, ctrlrange), out)
     if not out.any():
         return command
-    drift = (f != 0).any(axis=-1)
-    if (out & drift).any():
-        return limit_with_drift(command, bmv(G, pinv_mv(J, -f)) + c, ctrlrange, keep=drift)[0]
-    return limit_controls(command, ctrlrange)[0]
+    # -J+ f is zero where f is: c alone is then the same held part, without the solve
+    held = bmv(G, pinv_mv(J, -f)) + c if f.any() else c
+    return limit_with_drift(command, held, ctrlrange)[0]
 
 
 @numba.njit(cache=True)

@@ -95,4 +95,4 @@ def test_limit_command_keeps_the_drift_part_where_it_fits():
     ctrl = np.array([[-4.5, 4.0], [-4.5, 4.0]])
     out = limit_command(ctrl, ranges, "scale", G, c, J, f)
     np.testing.assert_allclose(out[0], [-0.5 - 4.0 / 8, 4.0 / 8])  # a = (-0.5, 0), s = 1/8
-    np.testing.assert_allclose(out[1], [-1.0, 4.0 / 4.5])  # no drift: scaled whole
+    np.testing.assert_allclose(out[1], [-1.0, 4.0 / 4.5])  # a = 0: the feedback scaled

@@ -161,10 +161,11 @@ def test_limits_keep_the_drift_cancelling_part():
     assert limit_controls(ctrl[:1], rng)[0][0, 1] < 90.0
 
 
-def test_limit_command_limits_each_point_by_its_own_drift():
-    """In range: unchanged to the bit. Out of range: a point with drift keeps its
-    feed-forward (limit_with_drift), one without is scaled whole (limit_controls), as is
-    one whose feed-forward alone is out of range, whatever the other points of its batch."""
+def test_limit_command_limits_each_point_by_its_own_feed_forward():
+    """In range: unchanged to the bit. Out of range: a point keeps its feed-forward, the
+    drift's cancellation and its inner loop's offset c (limit_with_drift), drift or not;
+    one whose feed-forward alone is out of range is scaled whole (limit_controls); the
+    same whatever the other points of its batch."""
     rng = np.array([[-65.0, 130.0], [-65.0, 130.0]])
     G = np.broadcast_to(np.array([[1.0, 1.0], [1.0, -1.0]]), (4, 2, 2))
     c = np.array([[0.0, 0.0], [20.0, -10.0], [3.0, -1.0], [0.0, 0.0]])  # the loops' offsets
@@ -175,8 +176,8 @@ def test_limit_command_limits_each_point_by_its_own_drift():
     out = limit_command(ctrl, rng, "scale", G, c, J, f)
     held = np.einsum("ij,j->i", G[0], np.linalg.pinv(J[0]) @ -f[0]) + c[0]
     np.testing.assert_allclose(out[0], limit_with_drift(ctrl[:1], held[None], rng)[0][0])
-    np.testing.assert_allclose(out[1], limit_controls(ctrl[1:2], rng)[0][0])
-    assert not np.allclose(out[0], out[1])  # the two ways differ here
+    np.testing.assert_allclose(out[1], limit_with_drift(ctrl[1:2], c[1:2], rng)[0][0])
+    assert not np.allclose(out[1], limit_controls(ctrl[1:2], rng)[0][0])  # c is kept
     np.testing.assert_array_equal(out[2], ctrl[2])
     np.testing.assert_array_equal(out[3], limit_controls(ctrl[3:], rng)[0][0])
     for s in (slice(1, 2), slice(1, 3), slice(3, 4)):  # bit-identical in any company
@@ -184,6 +185,20 @@ def test_limit_command_limits_each_point_by_its_own_drift():
             limit_command(ctrl[s], rng, "scale", G[s], c[s], J[s], f[s]), out[s]
         )
     np.testing.assert_array_equal(limit_command(ctrl, rng, "clip", G, c, J, f)[0], [130.0, 80.0])
+
+
+def test_limit_command_is_continuous_in_the_drift():
+    """Still water (f = 0) and a current of 1e-15 are limited alike: a still-water point
+    was scaled whole, offset and all, and any drift at all switched it to keeping the
+    offset (its controls moved by tens of newtons; the vehicles' effort by 10-20%)."""
+    rng = np.array([[-65.0, 130.0], [-65.0, 130.0]])
+    G = np.array([[[1.0, 1.0], [1.0, -1.0]]])
+    c = np.array([[20.0, -10.0]])
+    J = np.array([[[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]])
+    ctrl = np.array([[200.0, 80.0]])
+    still = limit_command(ctrl, rng, "scale", G, c, J, np.zeros((1, 3)))
+    stirred = limit_command(ctrl, rng, "scale", G, c, J, np.array([[1e-15, 1e-15, 0.0]]))
+    np.testing.assert_allclose(still, stirred, atol=1e-12)
 
 
 def test_a_current_beyond_the_thrust_is_reported_not_a_failure(uv):
