@@ -8,13 +8,16 @@ systems=("$@")
 if [ ${#systems[@]} -eq 0 ]; then
   mapfile -t systems < <(python -c "from nsa.systems import SYSTEMS; print('\n'.join(SYSTEMS))")
 fi
+# every reference run and CI baseline says which of its outcomes are marginal (nsa/marginal.py)
+marginal=$(python -c "from nsa.marginal import REFERENCE_DIRECTIONS as k; print(k)")
 for system in "${systems[@]}"; do
   # name and ci_size of each benchmark file of the system
   while read -r bench ci; do
-    python -m nsa.bench "$system" --benchmark "$bench" --grid --out "results/$system/$bench" --quiet
+    python -m nsa.bench "$system" --benchmark "$bench" --grid --marginal "$marginal" \
+      --out "results/$system/$bench" --quiet
     if [ "$ci" != "None" ]; then
       python -m nsa.bench "$system" --benchmark "$bench" --grid --size "$ci" \
-        --out "results/$system/$bench/ci" --quiet
+        --marginal "$marginal" --out "results/$system/$bench/ci" --quiet
     fi
   done < <(python -c "
 from nsa.spec import benchmark_files, load_benchmark

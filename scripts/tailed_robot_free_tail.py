@@ -15,6 +15,7 @@ import argparse
 from pathlib import Path
 
 from nsa import bench
+from nsa.marginal import REFERENCE_DIRECTIONS
 from nsa.systems import get_system
 
 STOPS = 'range="-90 90"'  # the tail joints' default class, both hinges
@@ -33,6 +34,7 @@ def main() -> int:
     model = args.out / "tailed_robot_free_tail.xml"
     model.write_text(text.replace(STOPS, OUT_OF_REACH))
     argv = ["tailed_robot", "--benchmark", "flight", "--grid", "--model", str(model)]
+    argv += ["--marginal", str(REFERENCE_DIRECTIONS)]  # as every reference run
     return bench.main([*argv, "--out", str(args.out), "--quiet"])
 
 

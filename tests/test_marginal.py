@@ -15,13 +15,14 @@ from nsa.systems import get_system
 
 
 def test_a_start_moves_by_1e_9_of_the_grid_scale_in_a_direction_keyed_by_its_index():
-    grid = Grid({"x": Axis(-3.0, 3.0, 5), "y": 2.0, "heading": 0.0})
+    grid = Grid({"x": Axis(-3.0, 3.0, 5), "y": Axis(0.0, 2.0, 3), "heading": 90.0})
     scale = marginal.grid_scale(grid, ("x", "y", "heading"))
-    np.testing.assert_array_equal(scale, [6.0, 2.0, 1.0])  # span, |value|, or 1
-    x0 = np.zeros((4, 3))
+    np.testing.assert_array_equal(scale, [6.0, 2.0, 0.0])  # a swept axis's span; fixed: 0
+    x0 = np.full((4, 3), 1.5)
     moved = marginal.perturbed(x0, scale, np.arange(10, 14), draw=0)
-    step = np.linalg.norm((moved - x0) / scale, axis=1)
-    np.testing.assert_allclose(step, marginal.PERTURBATION, rtol=1e-12)
+    assert (moved[:, 2] == 1.5).all()  # a fixed value stays exact
+    step = np.linalg.norm((moved - x0)[:, :2] / scale[:2], axis=1)
+    np.testing.assert_allclose(step, marginal.PERTURBATION, rtol=1e-6)
     # point 12 moves alike whatever batch it is in; another draw moves it elsewhere
     alone = marginal.perturbed(x0[:1], scale, np.array([12]), draw=0)
     np.testing.assert_array_equal(alone[0], moved[2])
