@@ -1,14 +1,28 @@
-"""CI regression: each controller's convergence rate and the medians of its time to
-converge, effort and saturation on a reduced grid, against the committed baseline in
-results/SYSTEM/BENCHMARK/ci/ of every benchmark with a ci_size (made by the command in
-its summary.json)."""
+"""CI regression: every benchmark with a ci_size runs on that reduced grid and must match its
+committed baseline, results/SYSTEM/BENCHMARK/ci/ (made by the command in its summary.json,
+with the marginal check on: nsa.marginal).
 
+The run starts from the grid moved by 1e-12 of its scale, so that its floating-point results
+differ from the baseline's in the last bits, as another CPU's would (its libm and SIMD paths
+round otherwise). Compared, per controller:
+- point by point, the outcome (converged or not) of every point the baseline found robust:
+  one changed point fails, whatever the grid's size; marginal points are not compared;
+- over the points that converge robustly, the medians of time to converge and effort (to
+  5%) and the mean saturation (to one percentage point). Not over the others: a run that
+  does not settle (a tail chattering at its stop, clipped per actuator) spends an effort
+  that a 1e-12 move changes by up to 15%, though its outcome holds.
+"""
+
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from nsa import results
-from nsa.spec import benchmark_files, load_benchmark
+from nsa.grid import Axis
+from nsa.marginal import REFERENCE_DIRECTIONS, grid_scale
+from nsa.spec import Benchmark, benchmark_files, load_benchmark
 from nsa.sweep import sweep
 from nsa.systems import SYSTEMS
 
@@ -20,9 +34,7 @@ CI_BENCHMARKS = [
     for name, path in benchmark_files(cls).items()
     if load_benchmark(path).ci_size is not None
 ]
-# One grid point of 25 is 0.04: a rate may move by less than that (floating-point noise
-# across machines), not by a whole point.
-TOLERANCE = 0.035
+SHIFT = 1e-12  # of the grid's scale: far below 1e-9, the marginal check's perturbation
 # The medians move smoothly with the control law, so a small relative band catches a
 # changed law (a sign-only gamma costs four times the effort and saturates six times as
 # often) while leaving room for floating-point noise across machines.
@@ -30,49 +42,95 @@ MEDIAN_TOLERANCE = {"time_to_converge": 0.05, "effort": 0.05}  # relative
 SATURATION_TOLERANCE = 0.01  # absolute: one percentage point of the steps
 
 
-def _moved(name: str, base: dict, now: dict) -> list[str]:
-    """What moved beyond its tolerance between one controller's summaries."""
-    out = []
-    if abs(now["converged_fraction"] - base["converged_fraction"]) > TOLERANCE:
-        out.append(
-            f"convergence rate {base['converged_fraction']:.3f} -> {now['converged_fraction']:.3f}"
-        )
+def shifted(bench: Benchmark, names: tuple[str, ...], size: float) -> Benchmark:
+    """`bench` with its grid's initial-state components `names` moved by `size` of the
+    grid's scale (nsa.marginal.grid_scale): the same lattice, every start a hair away."""
+    comps = dict(bench.grid.components)
+    for name, scale in zip(names, grid_scale(bench.grid, names)):
+        v, d = comps[name], size * scale
+        comps[name] = Axis(v.min + d, v.max + d, v.num) if isinstance(v, Axis) else v + d
+    return replace(bench, grid=replace(bench.grid, components=comps))
+
+
+def _median(values: np.ndarray) -> float | None:
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if values.size else None
+
+
+def compare(label: str, base: dict, now: dict) -> list[str]:
+    """What moved between the baseline's per-point records `base` (points.json) and this
+    run's `now` of one controller: robust outcomes point by point, then the medians and
+    the saturation over the points that converge robustly."""
+    robust = ~np.asarray(base["marginal"], dtype=bool)
+    was, is_ = np.asarray(base["converged"], bool), np.asarray(now["converged"], bool)
+    changed = np.flatnonzero(robust & (was != is_))
+    out = [
+        f"point {i}: {'converged' if was[i] else 'not converged'} -> "
+        f"{'converged' if is_[i] else 'not converged'}"
+        for i in changed
+    ]
+    settled = robust & was & is_
     for key, rel in MEDIAN_TOLERANCE.items():
-        a, b = base[key]["median"], now[key]["median"]
+        a = _median(np.asarray(base[key], dtype=float)[settled])
+        b = _median(np.asarray(now[key], dtype=float)[settled])
         if (a is None) != (b is None) or (a is not None and abs(b - a) > rel * abs(a)):
-            out.append(f"{key} median {a} -> {b} (tolerance {rel:.0%})")
-    a, b = base["saturation"], now["saturation"]
-    if (a is None) != (b is None) or (a is not None and abs(b - a) > SATURATION_TOLERANCE):
-        out.append(f"saturation {a} -> {b} (tolerance {SATURATION_TOLERANCE})")
-    return [f"{name}: {m}" for m in out]
+            out.append(f"{key} median over the robust converged points {a} -> {b} ({rel:.0%})")
+    if settled.any():
+        a = float(np.mean(np.asarray(base["saturation"], dtype=float)[settled]))
+        b = float(np.mean(np.asarray(now["saturation"], dtype=float)[settled]))
+        if abs(b - a) > SATURATION_TOLERANCE:
+            out.append(f"saturation {a:.4f} -> {b:.4f} (tolerance {SATURATION_TOLERANCE})")
+    return [f"{label}: {m}" for m in out]
 
 
 def test_every_system_has_a_ci_baseline():
     assert {system for system, _ in CI_BENCHMARKS} == set(SYSTEMS)
 
 
-@pytest.mark.parametrize("system_name, name", CI_BENCHMARKS)
-def test_convergence_and_medians_match_baseline(system_name, name):
+def _baseline(system_name: str, name: str):
     folder = RESULTS / system_name / name / "ci"
-    cls = SYSTEMS[system_name]
-    path = benchmark_files(cls)[name]
-    bench = load_benchmark(path)
+    bench = load_benchmark(benchmark_files(SYSTEMS[system_name])[name])
     bench = bench.with_overrides(size=bench.ci_size)
     again = (
-        f"python -m nsa.bench {system_name} --benchmark {name} --grid --size "
-        f"{bench.ci_size} --out {folder.relative_to(RESULTS.parent)} --quiet"
+        f"python -m nsa.bench {system_name} --benchmark {name} --grid --size {bench.ci_size} "
+        f"--marginal {REFERENCE_DIRECTIONS} --out {folder.relative_to(RESULTS.parent)} --quiet"
     )
-    assert (folder / "summary.json").exists(), f"no CI baseline: make it with `{again}`"
-    baseline = results.read_summary(folder)
-    assert bench.to_json() == baseline["benchmark"], (
-        f"results/{system_name}/{name}/ci is stale for {path.name}: regenerate it with `{again}`"
+    assert (folder / "points.json").exists(), f"no CI baseline: make it with `{again}`"
+    summary, points = results.read_summary(folder), results.read_points(folder)
+    assert bench.to_json() == summary["benchmark"], (
+        f"results/{system_name}/{name}/ci is stale for {name}.toml: regenerate it with `{again}`"
     )
-    system = cls()
-    bench.check(system)
-    summary, _, _ = sweep(system, bench, progress=False)
-    moved = [
+    assert all("marginal" in c for c in points["controllers"].values()), (
+        f"results/{system_name}/{name}/ci has no marginal check: regenerate it with `{again}`"
+    )
+    return bench, points
+
+
+@pytest.mark.parametrize("system_name, name", CI_BENCHMARKS)
+def test_robust_outcomes_and_medians_match_baseline(system_name, name):
+    bench, points = _baseline(system_name, name)
+    system = SYSTEMS[system_name]()
+    moved = shifted(bench, system.initial_names, SHIFT)
+    moved.check(system)
+    _, initial, rollouts = sweep(system, moved, progress=False)
+    assert not np.array_equal(initial, points["initial"])  # other bits from the start
+    problems = [
         m
-        for controller, base in baseline["controllers"].items()
-        for m in _moved(controller, base, summary["controllers"][controller])
+        for label, base in points["controllers"].items()
+        for m in compare(label, base, rollouts[label].records)
     ]
-    assert not moved, f"{system_name}/{name}: moved beyond tolerance: " + "; ".join(moved)
+    assert not problems, f"{system_name}/{name}: moved beyond tolerance: " + "; ".join(problems)
+
+
+def test_a_robust_point_that_changes_its_outcome_fails_and_a_marginal_one_does_not():
+    """The comparison itself, on a committed baseline against itself: nothing moved; one
+    robust point's outcome changed is caught; the same change on a point marked marginal
+    is not compared."""
+    _, points = _baseline("unicycle", "baselines")
+    base = points["controllers"]["nsa"]
+    assert compare("nsa", base, base) == []
+    now = {k: np.array(v) for k, v in base.items()}
+    now["converged"][3] = ~now["converged"][3]
+    assert compare("nsa", base, now)[0].startswith("nsa: point 3: ")
+    marked = {**base, "marginal": np.eye(len(base["marginal"]), dtype=bool)[3]}
+    assert not any("point" in m for m in compare("nsa", marked, now))
