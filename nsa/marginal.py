@@ -5,10 +5,10 @@ A point is **marginal** when its outcome (converged or not) changes under a pert
 its initial state by PERTURBATION of the grid's scale (each swept axis's span; fixed
 components stay as they are), in any of `k` random directions, and **robust** otherwise.
 Another CPU, whose libm and SIMD paths round the last bits otherwise, moves a trajectory
-by far less than that at the start, but by as much later where the
-motion amplifies it (a basin's edge, a discontinuous law at the goal): an outcome that such
-a perturbation flips cannot be compared across machines, and the CI regression compares the
-robust ones only (tests/test_regression.py).
+by far less than that at the start, but by as much later where the motion amplifies it (a
+basin's edge, a discontinuous law at the goal): an outcome that such a perturbation flips
+cannot be compared across machines, and the CI regression compares the robust ones only
+(tests/test_regression.py).
 
 The directions are keyed by each point's global index in its sweep (rollout.point_normals),
 so a chunked sweep perturbs every point as the whole sweep does.
