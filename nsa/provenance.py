@@ -64,14 +64,19 @@ def machine() -> dict:
 
 @functools.cache  # the code that runs is the code first read: asked once, not per merge
 def git_commit() -> str | None:
-    """The commit of the code that ran, with '-dirty' for uncommitted changes; None when
-    the package is not in a git checkout (an installed wheel)."""
-    here = Path(__file__).resolve().parent
+    """The commit of the code that ran, with '-dirty' for uncommitted changes to the
+    package, the models or the benchmark files; None when the package is not in a git
+    checkout (an installed wheel)."""
+    return commit_of(Path(__file__).resolve().parent)
+
+
+def commit_of(package: Path) -> str | None:
+    """git_commit for the package folder `package` of a checkout."""
     try:
 
         def git(*args):
             return subprocess.run(
-                ["git", "-C", str(here), *args],
+                ["git", "-C", str(package), *args],
                 capture_output=True,
                 text=True,
                 timeout=10,
@@ -79,10 +84,15 @@ def git_commit() -> str | None:
             ).stdout.strip()
 
         top = Path(git("rev-parse", "--show-toplevel"))
-        if here.parent != top:  # some other repository around an installed package
+        if package.parent != top:  # some other repository around an installed package
             return None
+        # pathspecs from the top: relative ones would be read inside the package folder
         dirty = git(
-            "status", "--porcelain", "--untracked-files=no", "--", "nsa", "models", "benchmarks"
+            "status",
+            "--porcelain",
+            "--untracked-files=no",
+            "--",
+            *(f":/{d}" for d in (package.name, "models", "benchmarks")),
         )
         return git("rev-parse", "HEAD") + ("-dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
