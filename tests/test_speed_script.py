@@ -114,3 +114,32 @@ def test_speed_script_prints_every_number(tmp_path):
     # Bare Batch and bare mj_step start from the same states with the same controls.
     assert report["bare_mismatch"] < 1e-9
     assert report["peak_mb"] is None and report["memory_points"] is None
+
+
+def test_the_whole_job_script_times_each_tree_and_its_ratio(tmp_path):
+    """speed/bench_job.py on this tree (a warm-up, then one round): every number it reports
+    is there and finite, the ratio of the first tree to itself is 1."""
+    out = tmp_path / "job.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "speed" / "bench_job.py"), "--tree", str(ROOT)]
+        + ["--repeats", "1", "--threads", "1", "--json", str(out)]
+        + ["--", "--size", "2", "--horizon", "0.02"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(out.read_text())
+    assert report["command"][:2] == ["unicycle", "--grid"] and report["repeats"] == 1
+    (first, row), *_ = report["trees"].items()
+    assert set(row) == {
+        "rounds",
+        "wall_s",
+        "cpu_s",
+        "wall_s_ratio_to_first",
+        "cpu_s_ratio_to_first",
+    }
+    assert row["wall_s_ratio_to_first"]["median"] == 1.0
+    assert all(math.isfinite(v) and v > 0 for v in row["wall_s"].values())
+    assert report["commits"][first]
