@@ -11,13 +11,13 @@ bits either way (tests/test_limits.py checks it against the written-out numpy).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from nsa.compiled import jit
 from nsa.control.linalg import bmv, pinv_mv
 
 
-@numba.njit(cache=True)
+@jit
 def _scale_whole(x, lo, hi, out, p) -> bool:
     """Command p of x (B, nu) scaled by the largest s <= 1 that meets every bound it heads
     towards, then clipped (limit_controls), into out[p]; whether it changed. Rows are
@@ -45,7 +45,7 @@ def _scale_whole(x, lo, hi, out, p) -> bool:
     return changed
 
 
-@numba.njit(cache=True)
+@jit
 def _scale_feedback(x, a, lo, hi, out, p) -> bool:
     """Command p of x = a + b with its feed-forward a in range: a + s b with the largest
     s in [0, 1] that meets every bound (limit_with_drift), into out[p]; whether s < 1."""
@@ -70,7 +70,7 @@ def _scale_feedback(x, a, lo, hi, out, p) -> bool:
     return s < 1.0
 
 
-@numba.njit(cache=True)
+@jit
 def _in_range(x, lo, hi, p) -> bool:
     """Whether every x[p, i] is within [lo[p, i], hi[p, i]] (NaN is not)."""
     inside = True
@@ -79,7 +79,7 @@ def _in_range(x, lo, hi, p) -> bool:
     return inside
 
 
-@numba.njit(cache=True)
+@jit
 def _limit_rows(x, lo, hi, held, keep, out, changed) -> None:
     """Every command x[p] (B, nu) into [lo[p], hi[p]]: left as it is where it is in range;
     else its feedback scaled where keep[p] and its feed-forward held[p] fits; else scaled
@@ -95,7 +95,7 @@ def _limit_rows(x, lo, hi, held, keep, out, changed) -> None:
             changed[p] = _scale_whole(x, lo, hi, out, p)
 
 
-@numba.njit(cache=True)
+@jit
 def _outside_rows(x, lo, hi, out) -> None:
     """out[p]: whether any x[p, i] is outside [lo[p, i], hi[p, i]] (NaN is)."""
     for p in range(x.shape[0]):
@@ -182,7 +182,7 @@ def limit_command(
     return limit_with_drift(command, held, ctrlrange)[0]
 
 
-@numba.njit(cache=True)
+@jit
 def _at_bound_rows(x, lo, hi, out) -> None:
     """out[p]: whether any x[p, i] is at or beyond lo[p, i] or hi[p, i], each bound brought
     in by the slack 1e-9 (1 + |bound|) (1e-9 for an infinite one)."""

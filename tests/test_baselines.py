@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from nsa.control import Aicardi, Astolfi, JacobianTranspose
-from nsa.control.unicycle_polar import polar_error, wrap
+from nsa.control.unicycle_polar import polar_error
 from nsa.kinematic import converged, simulate
 from nsa.systems import get_system
+from nsa.systems.base import wrap_angle as wrap
 
 UNICYCLE = get_system("unicycle")()
 TARGET = np.array([0.5, -1.0, np.deg2rad(120.0)])
@@ -25,7 +26,10 @@ def test_polar_coordinates_follow_the_kinematics_the_laws_are_built_on():
     J = UNICYCLE.jacobian(x)
     x2 = x + h * np.einsum("bij,bj->bi", J, u)
     (r1, a1, t1), (r2, a2, t2) = (
-        polar_error(UNICYCLE.error(TARGET, y), UNICYCLE.jacobian(y)) for y in (x, x2)
+        np.array(
+            [polar_error(e, J) for e, J in zip(UNICYCLE.error(TARGET, y), UNICYCLE.jacobian(y))]
+        ).T
+        for y in (x, x2)
     )
     v, w = u.T
     assert np.allclose((r2 - r1) / h, -v * np.cos(a1), atol=1e-4)
@@ -56,7 +60,9 @@ def test_within_the_resolution_the_robot_turns_in_place_and_outside_it_is_the_pu
     Jn = UNICYCLE.jacobian(np.tile(TARGET - [0.0, 0.0, 0.3], (64, 1)))
     u = law.command(near, Jn, np.zeros_like(near))
     assert np.ptp(u, axis=0).max() == 0.0
-    np.testing.assert_allclose(u[0], [0.0, law.turn_gain * 0.3], rtol=1e-12)
+    # each law's heading gain at theta = 0: omega's slope in alpha there
+    turn_gain = law.k_a + law.k_v if isinstance(law, Aicardi) else law.k_alpha
+    np.testing.assert_allclose(u[0], [0.0, turn_gain * 0.3], rtol=1e-12)
     assert np.ptp(published.command(near, Jn, np.zeros_like(near))[:, 1]) > 1.0
 
 

@@ -3,25 +3,24 @@
 import numpy as np
 import pytest
 
-from nsa.control import IKC, NSA, InputLimits
+from nsa.control import CONTROLLERS, IKC, NSA, Controller, InputLimits
 from nsa.control.linalg import (
     OCTONION,
     bdot,
     bmv,
-    cofactor_vector,
-    cross,
+    cross_product_table,
     det_with,
-    inv3,
     left_pinv,
     null_direction,
     pinv_mv,
+    solve,
 )
+from nsa.control.linalg import cross as cross_with
 from nsa.control.nsa import (
     MAX_SWITCH_ANGLE,
-    avoidance_direction,
     avoidance_term,
     cross_table,
-    range_projector,
+    paired_projector,
     range_slide,
     skew_direction,
     skew_input_form,
@@ -36,6 +35,20 @@ UNICYCLE = Unicycle()
 BENCH = default_benchmark(get_system("unicycle"))
 TARGET = BENCH.target_state(UNICYCLE)
 TOL = BENCH.tolerances(UNICYCLE)
+
+
+def cross(a, b, table=None):
+    """a x b with the cross product's own table (default: the one of their dimension)."""
+    return cross_with(a, b, cross_product_table(a.shape[-1]) if table is None else table)
+
+
+def cross_term(lam, t, J, orient_band, switch_angle):
+    """NSA's avoidance term in its cross-product form, t oriented towards lambda."""
+    n, m = J.shape[-2:]
+    zeros = np.zeros((m, m))
+    return avoidance_term(
+        lam, t, J, orient_band, switch_angle, 1.0, zeros, cross_product_table(n), False
+    )
 
 
 def unicycle_J(heading):
@@ -70,9 +83,8 @@ def random_case(request):
 def term_of(nsa, lam, J, t=None):
     """NSA's avoidance term for lambda and J, in nsa's own form."""
     t = null_direction(J) if t is None else t
-    omega = nsa.skew_form(*J.shape[-2:])
-    table = nsa.table(J.shape[-2])
-    return avoidance_term(lam, t, J, nsa.orient_band, nsa.switch_angle, 1.0, omega, table)
+    omega, table, skew = nsa.forms(*J.shape[-2:])
+    return avoidance_term(lam, t, J, nsa.orient_band, nsa.switch_angle, 1.0, omega, table, skew)
 
 
 def test_null_direction_is_last_left_singular_vector(random_case):
@@ -94,23 +106,18 @@ def test_null_direction_along_an_axis_is_that_axis(n):
 
 
 @pytest.mark.parametrize("n", range(2, 8))
-def test_cofactor_vector_gives_the_determinant_and_the_null_line(n):
-    """det [J | t] = t . c for any t, and c is orthogonal to J's columns (written out up
-    to 4-D, through minors beyond); in 3-D it is the cross product of the columns."""
+def test_det_with_is_the_determinant(n):
+    """det [J | t], J (n, n - 1) and t (n,), is numpy's determinant of the stacked matrix."""
     J, t = RNG.normal(size=(B, n, n - 1)), RNG.normal(size=(B, n))
     det = np.linalg.det(np.concatenate([J, t[:, :, None]], axis=2))
     np.testing.assert_allclose(det_with(J, t), det, rtol=1e-9, atol=1e-9)
-    c = cofactor_vector(J)
-    np.testing.assert_allclose(np.einsum("bij,bi->bj", J, c), 0.0, atol=1e-9)
-    if n == 3:
-        np.testing.assert_array_equal(c, cross(J[..., 0], J[..., 1]))
 
 
-def test_inv3_is_the_inverse_and_nan_where_singular():
+def test_solve_is_the_inverse_and_nan_where_singular():
     A = RNG.normal(size=(B, 3, 3)) * np.exp(RNG.normal(size=(B, 1, 1)))
     A[3] = np.outer([1.0, 2.0, 3.0], [0.5, -1.0, 2.0])  # rank one
     A[5, 2] = A[5, 0] - 2 * A[5, 1]  # rank two
-    out = inv3(A)
+    out = solve(A, np.broadcast_to(np.eye(3), A.shape))
     singular = np.zeros(B, dtype=bool)
     singular[[3, 5]] = True
     assert np.isnan(out[singular]).all() and np.isfinite(out[~singular]).all()
@@ -118,10 +125,10 @@ def test_inv3_is_the_inverse_and_nan_where_singular():
 
 
 def test_left_pinv_is_the_pseudoinverse(random_case):
-    """Not any left inverse: the Moore-Penrose one, (J^T J)^-1 J^T (both code paths)."""
+    """Not any left inverse: the Moore-Penrose one, (J^T J)^-1 J^T."""
     J, _, _ = random_case
     np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-9)
-    for n, m in ((5, 2), (4, 3), (6, 3)):  # the written-out inverses in other dimensions
+    for n, m in ((5, 2), (4, 3), (6, 3)):  # other shapes
         J = RNG.normal(size=(B, n, m))
         np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-8)
 
@@ -129,7 +136,7 @@ def test_left_pinv_is_the_pseudoinverse(random_case):
 @pytest.mark.parametrize("lead", [(), (2, 3)])
 @pytest.mark.parametrize("n, m", [(3, 2), (7, 6)])
 def test_pseudoinverse_and_null_line_take_any_leading_axes(lead, n, m):
-    """One J (n, m) or a stack of any shape, written-out and compiled paths alike."""
+    """One J (n, m) or a stack of any shape."""
     J, x = RNG.normal(size=(*lead, n, m)), RNG.normal(size=(*lead, n))
     np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-9)
     np.testing.assert_allclose(
@@ -141,7 +148,7 @@ def test_pseudoinverse_and_null_line_take_any_leading_axes(lead, n, m):
 
 
 def test_pinv_mv_applies_the_pseudoinverse(random_case):
-    """J+ x without forming J+ (two and three inputs) is J+ x, in every dimension."""
+    """J+ x without forming J+ is J+ x, in every dimension."""
     J, e, _ = random_case
     np.testing.assert_allclose(pinv_mv(J, e), bmv(np.linalg.pinv(J), e), atol=1e-9)
     for n, m in ((3, 2), (5, 2), (4, 3), (6, 3)):
@@ -246,7 +253,7 @@ def test_escape_switch_is_lyapunov_neutral_inside_the_cone():
     vdot = -bdot(lam, bmv(J, nsa.command(lam, J, np.zeros_like(lam))))
     expected = -nsa.kK * np.linalg.norm(bmv(P, lam), axis=1) ** 2
     np.testing.assert_allclose(vdot, expected, atol=1e-9)
-    term = avoidance_term(lam, t, J, nsa.orient_band, a)
+    term = cross_term(lam, t, J, nsa.orient_band, a)
     np.testing.assert_allclose(np.linalg.norm(term, axis=1), np.linalg.norm(lam, axis=1))
 
 
@@ -278,9 +285,7 @@ def test_gamma_law_is_pinned():
     lxt = np.cross(lam, t)
     expected = norm * sat * lxt / np.linalg.norm(lxt, axis=1, keepdims=True)
     assert (np.abs(sat) < 1).mean() > 0.05 and (np.abs(sat) == 1).mean() > 0.5  # both regimes
-    np.testing.assert_allclose(
-        avoidance_term(lam, t, J, delta, 1e-9), expected, rtol=1e-10, atol=1e-12
-    )
+    np.testing.assert_allclose(cross_term(lam, t, J, delta, 1e-9), expected, rtol=1e-10, atol=1e-12)
 
 
 @pytest.mark.parametrize("controller", [IKC(K=(1, 1, 1)), NSA(K=(1, 1, 1))])
@@ -312,7 +317,7 @@ def test_orientation_towards_lambda_is_what_converges():
 
     def opposite(e, J, f):
         lam, J_pinv = nsa.lam(e), left_pinv(J)
-        term = avoidance_term(lam, null_direction(J), J, nsa.orient_band, nsa.switch_angle)
+        term = cross_term(lam, null_direction(J), J, nsa.orient_band, nsa.switch_angle)
         return bmv(J_pinv, nsa.kK * lam - nsa.kN * term - f)
 
     assert converged_from(nsa.command, x0) == 1.0
@@ -355,8 +360,8 @@ def test_cross_product_identities(n):
     np.testing.assert_allclose(cross(s * a + r * c, b), s * x + r * cross(c, b), atol=1e-10)
     if n == 3:
         np.testing.assert_allclose(x, np.cross(a, b), atol=1e-12)
-    else:  # the written-out terms are the structure constants' sum
-        for table in (OCTONION, cross_table(SLOTS)):
+    else:  # the structure constants' sum, as an einsum
+        for table in (OCTONION, cross_table(7, SLOTS)):
             np.testing.assert_allclose(
                 cross(a, b, table), np.einsum("bi,bj,ijk->bk", a, b, table), atol=1e-12
             )
@@ -367,14 +372,14 @@ def test_relabelled_cross_product_keeps_the_identities_and_pairs_other_planes():
     identity) that differs from the state-order one: about e_rz (slot 3 here) it pairs
     rx with ry, where the octonions in the state's order pair rx with the wrist."""
     a, b = RNG.normal(size=(2, B, 7))
-    x = avoidance_direction(a, b, cross_table(SLOTS))
+    x = cross(a, b, cross_table(7, SLOTS))
     np.testing.assert_allclose(bdot(x, a), 0.0, atol=1e-12)
     np.testing.assert_allclose(bdot(x, b), 0.0, atol=1e-12)
     np.testing.assert_allclose(
         bdot(x, x), bdot(a, a) * bdot(b, b) - bdot(a, b) ** 2, rtol=1e-10, atol=1e-12
     )
     e = np.eye(7)[None]
-    rz_x_rx = avoidance_direction(e[:, 2], e[:, 0], cross_table(SLOTS))[0]
+    rz_x_rx = cross(e[:, 2], e[:, 0], cross_table(7, SLOTS))[0]
     assert np.abs(rz_x_rx).argmax() == 1 and abs(rz_x_rx[1]) == 1.0  # +-ry
     assert np.abs(cross(e[:, 2], e[:, 0])[0]).argmax() == 6  # the wrist
 
@@ -420,7 +425,7 @@ def test_skew_matrix_identities(n):
     np.testing.assert_allclose(J @ J_pinv @ S, S, atol=1e-9)
     np.testing.assert_allclose(bmv(S, t), 0.0, atol=1e-9)
     np.testing.assert_allclose(bdot(lam, bmv(S, lam)), 0.0, atol=1e-9)
-    d, _ = skew_direction(lam, t, J, omega)
+    d = skew_direction(lam, t, J, omega)
     np.testing.assert_allclose(np.abs(d), np.abs(bmv(S, lam)), atol=1e-12)
 
 
@@ -429,7 +434,7 @@ def test_skew_form_is_the_cross_product_in_3d():
     J = RNG.normal(size=(B, 3, 2))
     t = null_direction(J) * RNG.choice([-1.0, 1.0], size=(B, 1))
     lam = RNG.normal(size=(B, 3)) * RNG.uniform(0.01, 3.0, size=(B, 1))
-    d, _ = skew_direction(lam, t, J, skew_input_form(((0, 1),), 2))
+    d = skew_direction(lam, t, J, skew_input_form(((0, 1),), 2))
     lxt = np.cross(lam, t)
     np.testing.assert_allclose(
         d / np.linalg.norm(d, axis=1, keepdims=True),
@@ -452,7 +457,7 @@ def test_skew_direction_nonzero_off_the_trap_for_even_m(n):
     t = null_direction(J)
     lam = RNG.normal(size=(B, n))
     lam_range = lam - bdot(lam, t)[:, None] * t
-    d, _ = skew_direction(lam, t, J, NSA(K=(1.0,) * n, form="skew").skew_form(n, n - 1))
+    d = skew_direction(lam, t, J, NSA(K=(1.0,) * n, form="skew").skew_form(n, n - 1))
     ratio = np.linalg.norm(d, axis=1) / np.linalg.norm(lam_range, axis=1)
     # |S lambda| >= sigma_min(J)^2 |P lambda| for an orthogonal Omega
     sigma = np.linalg.svd(J, compute_uv=False)[:, -1]
@@ -475,11 +480,11 @@ def test_skew_where_j_lambda_in_ker_omega():
     a = RNG.uniform(0.5, 2.0, size=(B, 1)) * RNG.choice([-1.0, 1.0], size=(B, 1))
     unpaired = bmv(np.swapaxes(J_pinv, 1, 2), c)
     for lam, null in ((a * t + unpaired, True), (unpaired, False)):
-        np.testing.assert_allclose(skew_direction(lam, t, J, omega)[0], 0.0, atol=1e-9)
+        np.testing.assert_allclose(skew_direction(lam, t, J, omega), 0.0, atol=1e-9)
         term = term_of(nsa, lam, J)
         if null:
             np.testing.assert_allclose(np.linalg.norm(term, axis=1), np.abs(a[:, 0]), rtol=1e-9)
-            np.testing.assert_allclose(bmv(range_projector(J, omega), term), term, atol=1e-9)
+            np.testing.assert_allclose(bmv(paired_projector(J, omega), term), term, atol=1e-9)
             np.testing.assert_allclose(bdot(lam, term), 0.0, atol=1e-9)
         else:
             np.testing.assert_allclose(term, 0.0, atol=1e-12)
@@ -500,7 +505,7 @@ def test_skew_escape_acts_through_the_paired_inputs(n):
     lam = t * RNG.uniform(0.5, 2.0, size=(50, 1))
     term = term_of(nsa, lam, J)
     np.testing.assert_allclose(np.linalg.norm(term, axis=1), np.linalg.norm(lam, axis=1))
-    np.testing.assert_allclose(bmv(range_projector(J, omega), term), term, atol=1e-9)
+    np.testing.assert_allclose(bmv(paired_projector(J, omega), term), term, atol=1e-9)
     np.testing.assert_allclose(bdot(lam, term), 0.0, atol=1e-9)
 
 
@@ -594,3 +599,22 @@ def test_nsa_adds_the_range_slide_only_with_a_range_gain_and_a_barrier():
     )
     with pytest.raises(ValueError, match="range_gain"):
         NSA(K=(1, 1, 1), range_gain=-1.0)
+
+
+@pytest.mark.parametrize("kind", sorted(CONTROLLERS))
+def test_every_built_in_law_gives_a_point_what_the_batch_gives_it(kind):
+    """Each law is written once, per point, and run batched: a batch's commands are, bit for
+    bit, those of its points one by one (on the unicycle's J, which every law takes), the
+    QP's too, with limits that bind and a barrier gradient."""
+    cls = CONTROLLERS[kind]
+    controller = cls(K=(1.0, 2.0, 0.5)) if issubclass(cls, Controller) else cls()
+    x = RNG.uniform(-2.0, 2.0, size=(64, 3))
+    e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
+    f = 0.1 * RNG.normal(size=e.shape)
+    ones = np.ones((64, 2))
+    limits = InputLimits(np.broadcast_to(np.eye(2), (64, 2, 2)), 0 * ones, -ones, ones, ones)
+    u = controller.command(e, J, f, limits)
+    u = u[0] if isinstance(u, tuple) else u
+    for i in range(len(e)):
+        one = controller.command(e[i : i + 1], J[i : i + 1], f[i : i + 1], limits.take(i))
+        np.testing.assert_array_equal((one[0] if isinstance(one, tuple) else one)[0], u[i])

@@ -35,6 +35,11 @@ class InputLimits(NamedTuple):
     hi: np.ndarray
     range_gradient: np.ndarray | None = None
 
+    def take(self, index) -> InputLimits:
+        """The limits of the points `index` (an index, a slice or indices) alone, batched."""
+        index = np.atleast_1d(np.arange(len(self.lo))[index])
+        return InputLimits(*(None if a is None else np.asarray(a)[index] for a in self))
+
 
 def index_pairs(who: str, what: str, value) -> tuple[tuple[int, int], ...]:
     """`value` as a tuple of disjoint pairs of distinct non-negative integers (hashable, as

@@ -13,8 +13,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
+from nsa.compiled import kernel
 from nsa.control.base import Controller
 from nsa.control.linalg import pinv_mv
+
+
+@kernel("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8[:])", "(n),(n,m),(n),(n),()->(m)")
+def ikc_command(e, J, f, K, kK, u):
+    """u = J+ (kK lambda - f) (m,), lambda = K e."""
+    pinv_mv(J, kK * (K * e) - f, u)
 
 
 @dataclass(frozen=True)
@@ -22,4 +31,4 @@ class IKC(Controller):
     name = "ikc"
 
     def command(self, e, J, f, limits=None):
-        return pinv_mv(J, self.kK * self.lam(e) - f)
+        return ikc_command(e, J, f, np.asarray(self.K), self.kK)

@@ -16,8 +16,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nsa.compiled import kernel
 from nsa.control.base import BaseController
-from nsa.control.unicycle_polar import drift_feedforward
+from nsa.control.linalg import pinv_mv, tmatvec
+
+
+@kernel("void(f8[:], f8[:, :], f8[:], f8, f8[:])", "(n),(n,m),(n),()->(m)")
+def jacobian_transpose_command(e, J, f, k, u):
+    """u = k J^T e - J+ f (m,)."""
+    pinv_mv(J, f, u)
+    u[:] = k * tmatvec(J, e) - u
 
 
 @dataclass(frozen=True)
@@ -34,4 +42,4 @@ class JacobianTranspose(BaseController):
             raise ValueError(f"{self.name}: k must be positive and finite, got {self.params()}")
 
     def command(self, e, J, f, limits=None):
-        return self.k * np.einsum("bji,bj->bi", J, e) - drift_feedforward(J, f)
+        return jacobian_transpose_command(e, J, f, self.k)

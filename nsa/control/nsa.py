@@ -29,17 +29,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from nsa.compiled import jit, kernel
 from nsa.control.base import Controller
 from nsa.control.linalg import (
     OCTONION,
-    bdot,
-    bmv,
     cross,
+    cross_product_table,
     det_with,
+    inner,
     largest_column,
-    left_pinv,
+    matvec,
     null_direction,
     pinv_mv,
+    range_projector,
+    tmatvec,
 )
 
 # The escape cone must stay narrow: inside it the orientation of t towards lambda, which
@@ -47,15 +50,10 @@ from nsa.control.linalg import (
 MAX_SWITCH_ANGLE = 0.1  # rad
 
 
-def avoidance_direction(lam: np.ndarray, t: np.ndarray, table=None) -> np.ndarray:
-    """lambda x t (B, n): orthogonal to both, of norm |P lambda| (n = 3 or 7); given a
-    table (7, 7, 7), the 7-D cross product with those structure constants."""
-    return cross(lam, t, table)
-
-
 @functools.lru_cache(maxsize=16)
-def cross_table(slots: tuple[int, ...]) -> np.ndarray:
-    """The 7-D cross product with state component i in the octonion slot slots[i]:
+def cross_table(n: int, slots: tuple[int, ...] | None = None) -> np.ndarray:
+    """The structure constants (n, n, n) of the cross product in n = 3 or 7 dimensions; in
+    7-D with `slots`, the product with state component i in the octonion slot slots[i]:
     a x' b = Pi^-1 (Pi a x Pi b), Pi the permutation, so an orthogonal change of basis
     keeps every defining property (orthogonal to both factors, |a x' b| = |a| |b| sin).
 
@@ -64,6 +62,8 @@ def cross_table(slots: tuple[int, ...]) -> np.ndarray:
     NSA's term circles the error in the plane of its own pair. Which state components are
     paired is thus a choice, per system: the pairs whose Lie bracket moves the state along
     t with one sign (docs/method.md, "The floating arm")."""
+    if slots is None:
+        return cross_product_table(n)
     if sorted(slots) != list(range(7)):
         raise ValueError(f"cross_slots must order the 7 slots 0..6, got {list(slots)}")
     p = np.asarray(slots)
@@ -123,44 +123,6 @@ def skew_input_form(pairs, m: int) -> np.ndarray:
     return omega
 
 
-def skew_direction(lam, t, J, omega) -> tuple[np.ndarray, np.ndarray]:
-    """s S lambda (B, n) with S = J Omega J^T, s = sign det[J | t], and the input-space
-    vector J^T lambda it came from.
-
-    S is skew, so lambda^T S lambda = 0, and its range lies in range(J), so J J+ S = S: the
-    term does no work on V in any dimension. For n = 3 and Omega = [[0, 1], [-1, 0]],
-    S lambda = lambda x (g1 x g2) = det[J | t] lambda x t: normalised and times s it is
-    (lambda x t) / |lambda x t| exactly. s makes the direction flip with t as lambda x t
-    does, so that the orientation factor keeps the command independent of t's sign.
-    """
-    v = np.einsum("bji,bj->bi", J, lam)  # J^T lambda
-    s = np.sign(det_with(J, t))
-    return bmv(J, v @ omega.T) * s[:, None], v
-
-
-def escape_direction(P: np.ndarray, lam_range: np.ndarray, Q: np.ndarray | None = None):
-    """A unit vector (B, n) in range(J) and orthogonal to P lambda, for the escape switch.
-
-    It is the largest column of the projector onto range(J) minus the line of P lambda, so
-    `lambda^T P w = (P lambda)^T w = 0` holds exactly, inside the whole escape cone and not
-    only at lambda || t. It comes from projectors alone, so no SVD sign enters it.
-
-    Given Q, the projector onto range(S) (the skew form's paired inputs, inside range(J)),
-    the same is done within range(Q): Q minus the line of q = Q P lambda, a projector whose
-    columns are orthogonal to P lambda too (p^T w = (Q p)^T w), so that the escape moves
-    lambda where S acts. For Q = P it is the first.
-    """
-    if Q is not None:
-        # q = Q P lambda; where it is rounding only (P lambda all along the unpaired
-        # inputs), its direction is noise, outside range(Q): none is removed there
-        q = np.einsum("bij,bj->bi", Q, lam_range)
-        keep = np.linalg.norm(q, axis=-1) > 1e-12 * np.linalg.norm(lam_range, axis=-1)
-        lam_range = np.where(keep[:, None], q, 0.0)
-    norm = np.linalg.norm(lam_range, axis=-1)[:, None]
-    p = np.divide(lam_range, norm, out=np.zeros_like(lam_range), where=norm > 0)
-    return largest_column((P if Q is None else Q) - p[:, :, None] * p[:, None, :])
-
-
 # The orientation of t: towards lambda (t^T lambda >= 0, the unicycle's) or away from it.
 # Which one converges is a property of the system, the sign of the curvature of J along t
 # (docs/method.md, "The orientation of t"), not a free gain.
@@ -170,28 +132,72 @@ ORIENTATIONS = {"towards": 1.0, "away": -1.0}
 # Below this fraction of |J|^2 |lambda|, S lambda is taken as zero: J^T lambda lies in
 # ker(Omega) up to rounding, and its direction would be noise.
 SKEW_FLAT = 1e-12
+# Below this fraction of |P lambda|, Q P lambda is rounding (P lambda all along the unpaired
+# inputs): its direction is noise, outside range(Q).
+PAIRED_FLAT = 1e-12
 
 
-def avoidance_term(
-    lam,
-    t,
-    J,
-    orient_band: float,
-    switch_angle: float,
-    orientation: float = 1.0,
-    omega: np.ndarray | None = None,
-    table: np.ndarray | None = None,
-) -> np.ndarray:
-    """gamma w (B, n), the NSA term before J+, for lambda (B, n) and unit null directions t,
-    t oriented towards lambda (orientation = 1) or away from it (-1). w is (lambda x t)
-    normalised, or, given Omega (m, m), the skew form s S lambda normalised
-    (`skew_direction`; the same in 3-D). `table`: the 7-D cross product's structure
-    constants (`cross_table`; default the octonions' in the state's own order).
+@kernel("void(f8[:], f8[:], f8[:, :], f8[:, :], f8[:])", "(n),(n),(n,m),(m,m)->(n)")
+def skew_direction(lam, t, J, omega, d):
+    """s S lambda (n,) with S = J Omega J^T, s = sign det[J | t].
+
+    S is skew, so lambda^T S lambda = 0, and its range lies in range(J), so J J+ S = S: the
+    term does no work on V in any dimension. For n = 3 and Omega = [[0, 1], [-1, 0]],
+    S lambda = lambda x (g1 x g2) = det[J | t] lambda x t: normalised and times s it is
+    (lambda x t) / |lambda x t| exactly. s makes the direction flip with t as lambda x t
+    does, so that the orientation factor keeps the command independent of t's sign.
+    """
+    det = np.empty(1)
+    det_with(J, t, det)
+    d[:] = np.sign(det[0]) * matvec(J, matvec(omega, tmatvec(J, lam)))
+
+
+@jit
+def paired_columns(J, omega):
+    """J_p (n, k): J's columns of the inputs Omega pairs (those outside ker Omega)."""
+    keep = np.array([np.any(omega[:, i] != 0.0) for i in range(omega.shape[1])])
+    return np.ascontiguousarray(J[:, keep])
+
+
+@kernel("void(f8[:, :], f8[:, :], f8[:, :])", "(n,m),(m,m)->(n,n)")
+def paired_projector(J, omega, Q):
+    """Q (n, n), the projector onto range(S) = J range(Omega), the span of J's columns for
+    the paired inputs."""
+    range_projector(paired_columns(J, omega), Q)
+
+
+@jit
+def escape_direction(P, lam_range):
+    """A unit vector (n,) in range(P) and orthogonal to lam_range = P lambda, for the escape
+    switch: the largest column of P less the line of P lambda, so `lambda^T P w = 0` holds
+    exactly, inside the whole escape cone and not only at lambda || t. It comes from
+    projectors alone, so no SVD sign enters it. P is the projector onto range(J), or, for
+    the skew form with unpaired inputs, onto range(S) inside it (`paired_projector`), whose
+    columns are orthogonal to P lambda too, so that the escape moves lambda where S acts."""
+    size = np.sqrt(inner(lam_range, lam_range))
+    p = lam_range / size if size > 0.0 else np.zeros_like(lam_range)
+    out = np.empty(len(p))
+    largest_column(P - np.outer(p, p), out)
+    return out
+
+
+@kernel(
+    "void(f8[:], f8[:], f8[:, :], f8, f8, f8, f8[:, :], f8[:, :, :], b1, f8[:])",
+    "(n),(n),(n,m),(),(),(),(m,m),(n,n,n),()->(n)",
+)
+def avoidance_term(lam, t, J, orient_band, switch_angle, orientation, omega, table, skew, w):
+    """gamma w (n,), the NSA term before J+, for lambda and the unit null direction t of J+,
+    t oriented towards lambda (orientation = 1) or away from it (-1):
+
+        gamma w = |lambda| sat(t^T lambda / (delta |lambda|)) d / |d|,
+
+    d = lambda x t (`cross` with the structure constants `table`), or with `skew` the skew
+    form s S lambda (`skew_direction`; the same in 3-D).
 
     Where lambda is within `switch_angle` of the null line, |P lambda| <= sin(a) |lambda|
-    (so lambda x t, of norm |P lambda|, nearly vanishes and w is ill-defined), w switches
-    to `escape_direction`. The test is written through P lambda, which exists in every
-    dimension; |lambda x t| = |P lambda| in 3-D.
+    (so lambda x t, of norm |P lambda|, nearly vanishes and d is ill-defined), w switches
+    to `escape_direction`, of lambda's size. The test is written through P lambda, which
+    exists in every dimension; |lambda x t| = |P lambda| in 3-D.
 
     Where Omega has a kernel (odd m), S lambda vanishes wherever only the unpaired inputs
     see lambda: Q lambda = 0, Q the projector onto range(S). If lambda has a null part
@@ -202,62 +208,105 @@ def avoidance_term(
     null part nor a paired one the term is zero: IKC gives Vdot = -kK |P lambda|^2 < 0.
     For even m, Q = P and all this is the test above.
     """
-    along = bdot(t, lam)
-    lam_range = lam - along[:, None] * t  # P lambda, since I - P = t t^T
-    range_norm = np.linalg.norm(lam_range, axis=-1)
-    lam_norm = np.linalg.norm(lam, axis=-1)
-    paired = omega is not None and not np.abs(omega).sum(axis=0).all()  # ker Omega
+    n = len(lam)
+    along = inner(t, lam)
+    lam_range = lam - along * t  # P lambda, since I - P = t t^T
+    range_norm = np.sqrt(inner(lam_range, lam_range))
+    lam_norm = np.sqrt(inner(lam, lam))
+    paired = skew and not np.all(np.abs(omega).sum(axis=0) != 0.0)  # ker Omega
+    P = np.empty((n, n))
     if paired:  # the part of lambda in range(S), and with its null part
-        pair_norm = paired_norm(J, lam, omega)
+        Jp = paired_columns(J, omega)
+        v = tmatvec(Jp, lam)
+        solved = np.empty(Jp.shape[1])
+        pinv_mv(Jp, lam, solved)  # (J_p^T J_p)^-1 v
+        pair_norm = np.sqrt(max(inner(v, solved), 0.0))  # |Q lambda|
         reach = np.hypot(pair_norm, along)
     else:
         pair_norm, reach = range_norm, lam_norm
-    trapped = pair_norm <= np.sin(switch_angle) * reach
-    safe_norm = np.where(trapped, 1.0, lam_norm)
-    orient = orientation * np.clip(along / (orient_band * safe_norm), -1.0, 1.0)
-    if omega is None:
-        d, d_norm, flat = avoidance_direction(lam, t, table), range_norm, trapped
+    if pair_norm <= np.sin(switch_angle) * reach:  # trapped: the escape
+        if paired:
+            range_projector(Jp, P)  # Q; and q = Q P lambda, unless it is rounding
+            q = matvec(P, lam_range)
+            keep = np.sqrt(inner(q, q)) > PAIRED_FLAT * range_norm
+            lam_range = q if keep else np.zeros(n)
+        else:
+            range_projector(J, P)
+        w[:] = reach * escape_direction(P, lam_range)  # at the goal, or no null part: zero
+        return
+    orient = orientation * min(max(along / (orient_band * lam_norm), -1.0), 1.0)
+    d = np.empty(n)
+    if skew:
+        skew_direction(lam, t, J, omega, d)
+        d_norm = np.sqrt(inner(d, d))
+        if not d_norm > SKEW_FLAT * np.sum(J * J) * lam_norm:  # rounding: no direction
+            w[:] = 0.0
+            return
     else:
-        d, _ = skew_direction(lam, t, J, omega)
-        d_norm = np.linalg.norm(d, axis=-1)
-        scale = np.einsum("bij,bij->b", J, J) * lam_norm
-        flat = trapped | (d_norm <= SKEW_FLAT * scale)  # rounding: no direction
-    w = d * (np.where(flat, 0.0, orient) / np.where(flat, 1.0, d_norm))[:, None]
-    w = lam_norm[:, None] * w
-    if trapped.any():
-        Jt = J[trapped]
-        P = Jt @ left_pinv(Jt)  # the trapped points only: rare
-        Q = range_projector(J[trapped], omega) if paired else None
-        esc = escape_direction(P, lam_range[trapped], Q)
-        w[trapped] = reach[trapped, None] * esc  # at the goal, or no null part: zero
-    return w
+        cross(lam, t, table, d)
+        d_norm = range_norm
+    w[:] = lam_norm * (d * (orient / d_norm))
 
 
-def range_projector(J: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """The projector (B, n, n) onto range(S) = J range(Omega), the span of J's columns
-    for the paired inputs."""
-    Jp = J[:, :, np.flatnonzero(np.abs(omega).sum(axis=0))]
-    return Jp @ left_pinv(Jp)
-
-
-def paired_norm(J: np.ndarray, lam: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """|Q lambda| (B,), Q the projector onto the paired inputs' columns J_p, without
-    forming Q: |Q lambda|^2 = v^T (J_p^T J_p)^-1 v with v = J_p^T lambda (a k x k solve
-    per point instead of an n x n projector: this runs every control step)."""
-    Jp = J[:, :, np.flatnonzero(np.abs(omega).sum(axis=0))]
-    v = np.einsum("bji,bj->bi", Jp, lam)
-    return np.sqrt(np.maximum(bdot(v, pinv_mv(Jp, lam)), 0.0))  # (J_p^T J_p)^-1 v = J_p+ lam
-
-
-def range_slide(J: np.ndarray, lam: np.ndarray, grad_W: np.ndarray) -> np.ndarray:
-    """-grad_W (B, m) projected off J^T lambda: an input that lowers W, a barrier on the
+@kernel("void(f8[:, :], f8[:], f8[:], f8[:])", "(n,m),(n),(m)->(m)")
+def range_slide(J, lam, grad_W, slide):
+    """-grad_W (m,) projected off J^T lambda: an input that lowers W, a barrier on the
     ranges of the joints the inputs move (grad_W its gradient in u), along the level set
     of V. lambda^T J u = (J^T lambda)^T u = 0, so it leaves Vdot as it is, and Wdot gains
     -|projected grad_W|^2 <= 0 (docs/method.md, "The tailed robot's joint ranges")."""
-    g = bmv(np.swapaxes(J, -1, -2), lam)  # J^T lambda: the only direction that changes V
-    gg = bdot(g, g)
-    along = np.divide(bdot(g, grad_W), gg, out=np.zeros_like(gg), where=gg > 0)
-    return -(grad_W - along[:, None] * g)
+    g = tmatvec(J, lam)  # the only direction that changes V
+    gg = inner(g, g)
+    along = inner(g, grad_W) / gg if gg > 0.0 else 0.0
+    slide[:] = -(grad_W - along * g)
+
+
+@kernel(
+    "void(f8[:], f8[:, :], f8[:], f8[:], f8, f8, f8, f8, f8, f8[:, :], f8[:, :, :], b1, f8[:])",
+    "(n),(n,m),(n),(n),(),(),(),(),(),(m,m),(n,n,n),()->(n)",
+)
+def nsa_rate(e, J, f, K, kK, kN, orient_band, switch_angle, orientation, omega, table, skew, r):
+    """r = kK lambda + kN gamma w - f (n,), lambda = K e: the state rate NSA asks J u to
+    make. NSA commands J+ r; NSA-QP tracks r through J under the limits."""
+    lam = K * e
+    t = np.empty(len(e))
+    null_direction(J, t)
+    w = np.empty(len(e))
+    avoidance_term(lam, t, J, orient_band, switch_angle, orientation, omega, table, skew, w)
+    r[:] = kK * lam + kN * w - f
+
+
+@kernel(
+    "void(f8[:], f8[:, :], f8[:], f8[:], f8[:], f8, f8, f8, f8, f8, f8, f8[:, :], "
+    "f8[:, :, :], b1, f8[:])",
+    "(n),(n,m),(n),(m),(n),(),(),(),(),(),(),(m,m),(n,n,n),()->(m)",
+)
+def nsa_command(
+    e,
+    J,
+    f,
+    grad_W,
+    K,
+    kK,
+    kN,
+    orient_band,
+    switch_angle,
+    orientation,
+    range_gain,
+    omega,
+    table,
+    skew,
+    u,
+):
+    """u = J+ r (m,), r NSA's state rate (`nsa_rate`), plus, with a `range_gain`, the
+    range slide (`range_slide`) of the barrier gradient grad_W (zero where the inputs move
+    no joint whose range the commands must keep)."""
+    r = np.empty(len(e))
+    nsa_rate(e, J, f, K, kK, kN, orient_band, switch_angle, orientation, omega, table, skew, r)
+    pinv_mv(J, r, u)
+    if range_gain > 0.0:
+        slide = np.empty(len(u))
+        range_slide(J, K * e, range_gain * grad_W, slide)
+        u += slide
 
 
 @functools.lru_cache(maxsize=64)
@@ -324,17 +373,13 @@ class NSA(Controller):
         if self.cross_slots is not None:
             if self.form == "skew":
                 raise ValueError(f"{self.name}: cross_slots apply to the cross product, not skew")
-            cross_table(self.cross_slots)  # a permutation of the 7 slots, or ValueError
+            cross_table(7, self.cross_slots)  # a permutation of the 7 slots, or ValueError
 
     def check_dimensions(self, n: int, m: int) -> None:
         super().check_dimensions(n, m)
         self.skew_form(n, m)
         if self.cross_slots is not None and n != 7:
             raise ValueError(f"cross_slots apply to the 7-D cross product; this state is {n}-D")
-
-    def table(self, n: int) -> np.ndarray | None:
-        """The 7-D cross product's structure constants for `cross_slots`, or None."""
-        return cross_table(self.cross_slots) if self.cross_slots is not None and n == 7 else None
 
     def skew_form(self, n: int, m: int) -> np.ndarray | None:
         """Omega (m, m) for the skew form, None for the cross product; ValueError where the
@@ -347,31 +392,46 @@ class NSA(Controller):
             return None
         return _omega(self.skew_pairs, m)
 
-    def target_rate(self, e, J, f):
-        """lambda and r = kK lambda + kN gamma w - f, the state rate NSA asks J u to
-        make: NSA commands J+ r; NSA-QP tracks r through J under the limits."""
-        lam = self.lam(e)
-        term = avoidance_term(
-            lam,
-            null_direction(J),
-            J,
-            self.orient_band,
-            self.switch_angle,
-            ORIENTATIONS[self.orientation],
-            self.skew_form(*J.shape[-2:]),
-            self.table(J.shape[-2]),
-        )
-        return lam, self.kK * lam + self.kN * term - f
+    def forms(self, n: int, m: int) -> tuple[np.ndarray, np.ndarray, bool]:
+        """What the kernels take for the form on n states and m inputs: Omega (m, m), the
+        cross product's structure constants (n, n, n) and whether the form is skew; the
+        one the form does not use is zeros. ValueError unless J+ has a one-dimensional null
+        space (m = n - 1), the only one with a null direction t."""
+        if m != n - 1:
+            raise ValueError(f"J+ must have a one-dimensional null space; J is {n}x{m}")
+        omega = self.skew_form(n, m)
+        if omega is None:
+            return np.zeros((m, m)), cross_table(n, self.cross_slots), False
+        return omega, np.zeros((n, n, n)), True
 
-    def unconstrained(self, e, J, f, limits=None):
-        """lambda and NSA's input J+ r, plus, with `range_gain` and a system whose inputs
-        move joints with ranges to keep (InputLimits.range_gradient), the range slide."""
-        lam, r = self.target_rate(e, J, f)
-        u = pinv_mv(J, r)
-        grad = None if limits is None or not self.range_gain else limits.range_gradient
-        if grad is not None:
-            u = u + range_slide(J, lam, self.range_gain * np.asarray(grad))
-        return lam, u
+    def rate_gains(self) -> tuple:
+        """K, kK, kN, delta, the switch angle and the orientation's sign, as `nsa_rate`
+        takes them."""
+        orientation = ORIENTATIONS[self.orientation]
+        K = np.asarray(self.K)
+        return K, self.kK, self.kN, self.orient_band, self.switch_angle, orientation
+
+    def target_rate(self, e, J, f):
+        """lambda and r = kK lambda + kN gamma w - f (`nsa_rate`)."""
+        return self.lam(e), nsa_rate(e, J, f, *self.rate_gains(), *self.forms(*J.shape[-2:]))
 
     def command(self, e, J, f, limits=None):
-        return self.unconstrained(e, J, f, limits)[1]
+        """NSA's input J+ r, plus, with `range_gain` and a system whose inputs move joints
+        with ranges to keep (InputLimits.range_gradient), the range slide."""
+        n, m = J.shape[-2:]
+        grad = None if limits is None else limits.range_gradient
+        K, kK, kN, band, switch, orientation = self.rate_gains()
+        return nsa_command(
+            e,
+            J,
+            f,
+            np.zeros(m) if grad is None else grad,
+            K,
+            kK,
+            kN,
+            band,
+            switch,
+            orientation,
+            self.range_gain,
+            *self.forms(n, m),
+        )

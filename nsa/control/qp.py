@@ -107,7 +107,7 @@ class NSAQP(NSA):
             )
 
     def command(self, e, J, f, limits=None):
-        lam, unconstrained = self.unconstrained(e, J, f, limits)
+        lam, unconstrained = self.lam(e), super().command(e, J, f, limits)
         if limits is None:
             return unconstrained
         JT = np.swapaxes(J, -1, -2)

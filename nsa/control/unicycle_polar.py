@@ -35,33 +35,53 @@ published law everywhere.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from nsa.compiled import jit, kernel
 from nsa.control.base import BaseController
 from nsa.control.linalg import pinv_mv
 
 
-def wrap(a: np.ndarray) -> np.ndarray:
+@jit
+def wrap(a: float) -> float:
+    """An angle wrapped to [-pi, pi)."""
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def polar_error(e: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(rho, alpha, theta), each (B,), from e (B, 3) and the unicycle's J (B, 3, 2)."""
-    c, s = J[:, 0, 0], J[:, 1, 0]
+@jit
+def polar_error(e, J):
+    """(rho, alpha, theta) from e (3,) and the unicycle's J (3, 2)."""
+    target_heading = math.atan2(J[1, 0], J[0, 0]) + e[2]
+    ct, st = math.cos(target_heading), math.sin(target_heading)
+    gx = ct * e[0] + st * e[1]  # the position error in the target's frame
+    gy = -st * e[0] + ct * e[1]
+    theta = math.atan2(gy, gx)
+    return math.hypot(gx, gy), wrap(theta + e[2]), theta  # alpha = theta - phi, phi = -e_h
+
+
+@jit
+def polar_input(rho, e, J, f, v, omega, turn_gain, resolution, u):
+    """u <- the law's (v, omega), or within `resolution` of the goal (rho below it) the turn
+    in place with the law's heading gain, less the drift's cancellation J+ f (module
+    docstring)."""
+    if rho < resolution:
+        v, omega = 0.0, turn_gain * wrap(e[2])
+    pinv_mv(J, f, u)
+    u[0], u[1] = v - u[0], omega - u[1]
+
+
+def check_unicycle_jacobian(J: np.ndarray) -> None:
+    """ValueError unless every J (B, 3, 2) is the unicycle's [[cos, 0], [sin, 0], [0, 1]]."""
+    c, s = J[..., 0, 0], J[..., 1, 0]
     if not (
-        np.allclose(J[:, 2], [0.0, 1.0])
-        and np.allclose(J[:, :2, 1], 0.0)
+        np.allclose(J[..., 2, :], [0.0, 1.0])
+        and np.allclose(J[..., :2, 1], 0.0)
         and np.allclose(c * c + s * s, 1.0)
     ):
         raise ValueError("this law needs the unicycle's J = [[cos, 0], [sin, 0], [0, 1]]")
-    target_heading = np.arctan2(s, c) + e[:, 2]
-    ct, st = np.cos(target_heading), np.sin(target_heading)
-    gx = ct * e[:, 0] + st * e[:, 1]  # the position error in the target's frame
-    gy = -st * e[:, 0] + ct * e[:, 1]
-    theta = np.arctan2(gy, gx)
-    return np.hypot(gx, gy), wrap(theta + e[:, 2]), theta  # alpha = theta - phi, phi = -e_h
 
 
 # A motion-capture system or a lidar-based localisation of an indoor robot resolves its
@@ -84,26 +104,13 @@ class PolarLaw(BaseController):
     def check_dimensions(self, n, m):
         _check_unicycle(self.name, n, m)
 
-    def law(self, rho: np.ndarray, alpha: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """u = (v, omega) (B, 2) of the published law."""
-        raise NotImplementedError
-
-    @property
-    def turn_gain(self) -> float:
-        """d omega / d alpha of the law at theta = 0, alpha = 0: its heading gain."""
-        raise NotImplementedError
-
     def command(self, e, J, f, limits=None):
-        rho, alpha, theta = polar_error(e, J)
-        u = self.law(rho, alpha, theta)
-        turn = np.stack([np.zeros_like(rho), self.turn_gain * wrap(e[:, 2])], axis=-1)
-        u = np.where((rho < self.resolution)[:, None], turn, u)
-        return u - drift_feedforward(J, f)
+        check_unicycle_jacobian(J)
+        return self.polar_command(e, J, f)
 
-
-def drift_feedforward(J: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """J^+ f (B, m): the input whose effect cancels the drift f (B, n) in J's range."""
-    return pinv_mv(J, f) if f.any() else np.zeros((len(J), J.shape[-1]))
+    def polar_command(self, e, J, f) -> np.ndarray:
+        """u (B, 2): the law's compiled kernel on its gains."""
+        raise NotImplementedError
 
 
 def _check_unicycle(name: str, n: int, m: int) -> None:
@@ -134,17 +141,19 @@ class Aicardi(PolarLaw):
         if not all(0 < g < np.inf for g in (self.k_v, self.k_a, self.h)):
             raise ValueError(f"{self.name}: k_v, k_a and h must be positive, got {self.params()}")
 
-    @property
-    def turn_gain(self):
-        return self.k_a + self.k_v  # omega = k_a alpha + k_v alpha (1 + O(alpha^2))
+    def polar_command(self, e, J, f):
+        return aicardi_command(e, J, f, self.k_v, self.k_a, self.h, self.resolution)
 
-    def law(self, rho, alpha, theta):
-        c = np.cos(alpha)
-        sinc = np.sinc(alpha / np.pi)  # sin(alpha) / alpha, 1 at alpha = 0
-        return np.stack(
-            [self.k_v * rho * c, self.k_a * alpha + self.k_v * c * sinc * (alpha + self.h * theta)],
-            axis=-1,
-        )
+
+@kernel("void(f8[:], f8[:, :], f8[:], f8, f8, f8, f8, f8[:])", "(n),(n,m),(n),(),(),(),()->(m)")
+def aicardi_command(e, J, f, k_v, k_a, h, resolution, u):
+    """Aicardi's (v, omega) (Aicardi.__doc__); its heading gain at theta = 0 is k_a + k_v
+    (omega = k_a alpha + k_v alpha (1 + O(alpha^2)))."""
+    rho, alpha, theta = polar_error(e, J)
+    c = math.cos(alpha)
+    sinc = math.sin(alpha) / alpha if alpha != 0.0 else 1.0
+    v, omega = k_v * rho * c, k_a * alpha + k_v * c * sinc * (alpha + h * theta)
+    polar_input(rho, e, J, f, v, omega, k_a + k_v, resolution, u)
 
 
 @dataclass(frozen=True)
@@ -184,14 +193,21 @@ class Astolfi(PolarLaw):
                 f"k_beta - 2/pi k_rho > 0, got {self.params()}"
             )
 
-    @property
-    def turn_gain(self):
-        return self.k_alpha  # omega = k_alpha alpha + k_beta beta, beta = -theta = 0
+    def polar_command(self, e, J, f):
+        return astolfi_command(
+            e, J, f, self.k_rho, self.k_alpha, self.k_beta, self.reverse, self.resolution
+        )
 
-    def law(self, rho, alpha, theta):
-        beta = -theta
-        back = (np.abs(alpha) > np.pi / 2) if self.reverse else np.zeros_like(rho, dtype=bool)
-        alpha = np.where(back, wrap(alpha + np.pi), alpha)
-        beta = np.where(back, wrap(beta + np.pi), beta)
-        v = np.where(back, -1.0, 1.0) * self.k_rho * rho
-        return np.stack([v, self.k_alpha * alpha + self.k_beta * beta], axis=-1)
+
+@kernel(
+    "void(f8[:], f8[:, :], f8[:], f8, f8, f8, b1, f8, f8[:])", "(n),(n,m),(n),(),(),(),(),()->(m)"
+)
+def astolfi_command(e, J, f, k_rho, k_alpha, k_beta, reverse, resolution, u):
+    """Astolfi's (v, omega) (Astolfi.__doc__), reversed behind the robot with `reverse`; its
+    heading gain at theta = 0 is k_alpha (beta = -theta = 0)."""
+    rho, alpha, theta = polar_error(e, J)
+    beta, sign = -theta, 1.0
+    if reverse and abs(alpha) > np.pi / 2:
+        alpha, beta, sign = wrap(alpha + np.pi), wrap(beta + np.pi), -1.0
+    v, omega = sign * k_rho * rho, k_alpha * alpha + k_beta * beta
+    polar_input(rho, e, J, f, v, omega, k_alpha, resolution, u)

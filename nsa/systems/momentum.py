@@ -46,10 +46,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import mujoco
-import numba
 import numpy as np
 
-from nsa.control.linalg import bmv, inv3
+from nsa.compiled import jit
+from nsa.control.linalg import solve
 from nsa.systems import so3
 
 FIELDS = ("cdof", "cinert")
@@ -125,7 +125,7 @@ def angular_momentum_matrix(
     return A
 
 
-@numba.njit(cache=True)
+@jit
 def _momentum_columns(cdof, cinert, bodies, parent, dofs, body, A) -> None:
     """Per point: the tree's composite inertias, children into parents (bodies are listed
     parents first), then column dofs[j] of A is I_rot w + c x v of body[j]'s composite
@@ -180,7 +180,7 @@ def body_rate(
     rhs = -np.einsum("bij,bj->bi", A_s, qdot_s)
     if L0 is not None:
         rhs = rhs + L0
-    return bmv(inv3(A_w), rhs)
+    return solve(A_w, rhs[..., None])[..., 0]
 
 
 def body_rate_jacobian(
@@ -190,7 +190,7 @@ def body_rate_jacobian(
     the chosen shape dofs (e.g. the tail's two, `MomentumLayout.dofs`) at zero momentum."""
     if cols is not None:
         A_s = A_s[:, :, cols]
-    return -(inv3(A_w) @ A_s)
+    return -solve(A_w, A_s)
 
 
 @dataclass(frozen=True)

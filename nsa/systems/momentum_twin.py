@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from nsa.compiled import jit
 from nsa.gl import import_mujoco
 from nsa.systems import so3
 from nsa.systems.momentum import FreeAttitude, bind_fields, body_rate_jacobian, momentum_map
@@ -174,7 +175,7 @@ def start_quat(x0: np.ndarray) -> np.ndarray:
     return so3.rotvec_to_quat(np.atleast_2d(x0)[:, :3])
 
 
-@numba.njit(cache=True, inline="always")
+@jit(inline="always")
 def _qmul(a, b, out):
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
     out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
@@ -182,7 +183,7 @@ def _qmul(a, b, out):
     out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
 
 
-@numba.njit(cache=True, inline="always")
+@jit(inline="always")
 def _rotate_back(quat, v, out):
     """out = R^T v, R the rotation of the unit quaternion `quat` (w, x, y, z)."""
     a, b, c, d = quat[0], quat[1], quat[2], quat[3]
@@ -194,7 +195,7 @@ def _rotate_back(quat, v, out):
     out[2] += (1 - 2 * (b * b + c * c)) * v[2]
 
 
-@numba.njit(cache=True, inline="always")
+@jit(inline="always")
 def _node(q, ahead, u, lo, spacing, nodes):
     """The tables' cell (i0, i1) and the fractions (f0, f1) across it at q + ahead u."""
     s0 = min(max((q[0] + ahead * u[0] - lo[0]) / spacing[0], 0.0), nodes - 1.000001)
@@ -202,10 +203,10 @@ def _node(q, ahead, u, lo, spacing, nodes):
     return int(s0), int(s1), s0 - int(s0), s1 - int(s1)
 
 
-_stopping_speed = numba.njit(cache=True)(stopping_speed)  # the stop rule, compiled
+_stopping_speed = jit(stopping_speed)  # the stop rule, compiled
 
 
-@numba.njit(cache=True, parallel=True)
+@jit(parallel=True)
 def _run(
     quat, q0, momentum, knots, steps, dt, target, lo, hi, spacing, inertia_inv, jacobian,
     speed, brake, reaction, clearance, has_clearance, record, cost, final, clear, qs, us,

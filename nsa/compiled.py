@@ -1,0 +1,72 @@
+"""How the package compiles its per-point code (numba), and what it says while it does.
+
+Every compiled function is cached on disk: next to its source where that folder is
+writable, else in the user's cache folder (numba's own fallback, e.g. ~/.cache/numba, for
+a wheel installed into a read-only site-packages), so only the first run after an install
+or an update compiles. That run says so on stderr, once, when compiling starts, and
+at exit it says how long it took; a run that loads everything from the cache says nothing.
+"""
+
+from __future__ import annotations
+
+import atexit
+import sys
+import time
+
+import numba
+from numba.core import event
+
+
+def jit(fn=None, **options):
+    """numba.njit, cached on disk: the decorator of the per-point helpers."""
+    if fn is None:
+        return lambda f: numba.njit(cache=True, **options)(f)
+    return numba.njit(cache=True, **options)(fn)
+
+
+def kernel(signature: str, layout: str):
+    """The decorator of a per-point function that numpy callers run batched: a generalized
+    ufunc of one float64 signature and `layout` (numpy's core-dimension notation), built when
+    its module is imported (from the cache but for the first run). The one definition serves
+    one point (arrays of its core shapes), a batch (leading axes broadcast, as numpy's own
+    functions do) and other compiled code, which passes the outputs as arguments."""
+    return numba.guvectorize([signature], layout, nopython=True, cache=True)
+
+
+class CompileNotice(event.Listener):
+    """Times the compiles numba runs in this process (not what it loads from its cache) and
+    says, at the first, that compiling has begun. Compiles nest (a function compiles what it
+    calls) and run one at a time under numba's lock: the outermost ones are timed."""
+
+    def __init__(self):
+        self.depth = 0
+        self.seconds = 0.0
+        self.started = 0.0
+
+    def on_start(self, ev) -> None:
+        if self.depth == 0:
+            if self.seconds == 0.0:
+                print(
+                    "nsa: compiling the control laws and kernels, once after an install or "
+                    "an update (cached for later runs) ...",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            self.started = time.perf_counter()
+        self.depth += 1
+
+    def on_end(self, ev) -> None:
+        self.depth -= 1
+        if self.depth == 0:
+            self.seconds += max(time.perf_counter() - self.started, 1e-9)
+
+
+NOTICE = CompileNotice()
+event.register("numba:compile", NOTICE)
+
+
+@atexit.register
+def report() -> None:
+    """Say on stderr how long this process spent compiling, if it compiled anything."""
+    if NOTICE.seconds:
+        print(f"nsa: compiled in {NOTICE.seconds:.1f} s", file=sys.stderr, flush=True)
