@@ -28,13 +28,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from timing import spread
 
 HERE = Path(__file__).resolve().parents[1]
-
-
-def spread(values) -> dict:
-    v = np.asarray(values, dtype=float)
-    return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
 
 
 def cpu_seconds() -> float:

@@ -43,6 +43,7 @@ from pathlib import Path
 import mujoco
 import mujoco.batch
 import numpy as np
+from timing import spread
 
 from nsa.limits import limit_controls
 from nsa.rollout import default_lanes, rollout
@@ -200,11 +201,6 @@ def naive_loop(system, bench, controller, x0, steps):
         return time.perf_counter() - start
 
     return run
-
-
-def spread(values) -> dict:
-    v = np.asarray(values, dtype=float)
-    return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
 
 
 PEAK_MEMORY = """
