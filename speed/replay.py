@@ -1,0 +1,178 @@
+"""The closed loops of one `python -m nsa.bench` job and their replay, timed on request.
+
+    python speed/replay.py '["unicycle", "--grid", "--horizon", "2"]'
+
+Started by speed/bench_job.py, one process per source tree (the tree's nsa on PYTHONPATH).
+It reads the job's arguments (nsa.bench's, without --threads) as nsa.bench reads them, so
+that the system, starts, horizon, target, sensing, controllers and model values are the
+job's. It records each controller's commands once (untimed), then answers each line of
+stdin, a thread count T, with one JSON line on stdout: the seconds of `rollout()` of every
+controller as the job's one chunk runs it on T threads (lanes as the job picks them), and
+of its replay:
+
+  replay   the Batch the closed loop steps (the same model, model values, starts placed by
+           system.set_state, T threads) stepping the closed loop's own recorded commands:
+           per step `batch.ctrl[:] = recorded[k]`, then `batch.step(ids=..., stage=the
+           system's observe stage)` on the simulations the closed loop stepped at that
+           step, nothing else in Python; the stepping alone is timed (Batch construction,
+           reset and placing are not). Its physics floor. A system with a `before_step`
+           (the underwater vehicles: hydrodynamic forces, slides turned to the heading, in
+           Python) is replayed without it: MuJoCo's part of the cost, on another
+           trajectory (`mismatch` then shows how far the end states move).
+
+An empty line or the end of stdin ends it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from nsa.bench import parser
+from nsa.cli import configure
+from nsa.rollout import default_lanes, rollout
+from nsa.systems import System
+
+
+@dataclass
+class Tape:
+    """What a closed loop did, step by step: the commands and the simulations stepped."""
+
+    commands: np.ndarray  # (K, B, nu): ctrl at each step taken
+    ids: list  # per step: the simulations stepped (None: all)
+    qpos: np.ndarray  # (B, nq) at the end
+    live: np.ndarray  # (B,) not diverged at the end
+
+
+def job(argv: list[str]):
+    """The system, the benchmark and the parsed arguments, as `python -m nsa.bench` makes
+    them from `argv`; SystemExit where the job would not run its grid in one chunk."""
+    args = parser().parse_args(argv)
+    system, bench, _ = configure(args)
+    n = len(bench.initial_states(system))
+    if n > args.chunk_size or args.marginal or args.resume:
+        raise SystemExit(f"{argv}: the job would not run its {n} starts in one Batch")
+    return system, bench, args
+
+
+def closed_loop(system, bench, args, label: str, nthread: int, observer=None):
+    """One `rollout()` of controller `label`, as the job's one chunk runs it
+    (nsa.sweep.run_block); its seconds. The controller is built fresh, untimed."""
+    x0 = bench.initial_states(system)
+    controller = bench.build_controllers()[label]
+    start = time.perf_counter()
+    rollout(
+        system,
+        controller,
+        x0,
+        bench.target_state(system),
+        bench.horizon,
+        bench.tolerances(system),
+        sensing=bench.sensing,
+        limiting=bench.limiting(label),
+        record_mb=args.record_mb,  # one chunk of all the starts: the sweep's own sampling
+        nthread=nthread,
+        progress=False,
+        points=np.arange(len(x0)),
+        model_values=bench.model_values(system),
+        observer=observer,
+    )
+    return time.perf_counter() - start
+
+
+def record(system, bench, args, label: str) -> Tape:
+    """The commands and stepped simulations of one closed loop (one lane: an observer's).
+    The observer sees the batch after every step k (k = 0 before the first), its ctrl the
+    command of the step just taken. The closed loop steps the simulations neither diverged
+    nor scored (rollout._closed_loop's alive_ids: None while that is all of them), and
+    takes no step after its last observation."""
+    steps = max(1, round(bench.horizon / system.dt))
+    B = len(bench.initial_states(system))
+    commands = np.zeros((steps, B, system.model.nu))
+    ids, scored, end = [], np.zeros(B, dtype=bool), {}
+
+    def observer(k, batch, diverged):
+        if k:
+            commands[k - 1] = batch.ctrl
+        ends = system.scored(batch)
+        if ends is not None:
+            scored[:] |= ends & ~diverged
+        alive = ~(diverged | scored)
+        now = None if alive.all() else np.flatnonzero(alive)
+        same = bool(ids) and (now is ids[-1] or np.array_equal(now, ids[-1]))
+        ids.append(ids[-1] if same else now)
+        end.update(qpos=batch.qpos.copy(), live=~diverged)
+
+    closed_loop(system, bench, args, label, 1, observer)
+    taken = len(ids) - 1
+    return Tape(commands[:taken], ids[:taken], end["qpos"], end["live"])
+
+
+def replay(system, bench, tape: Tape, nthread: int) -> tuple[float, float]:
+    """The seconds of stepping the recorded commands (module docstring), and how far the
+    end states of the live simulations lie from the closed loop's."""
+    x0 = bench.initial_states(system)
+    batch = mujoco.batch.Batch(system.model, len(x0), nthread=nthread)
+    model_values = bench.model_values(system)
+    if model_values is not None:  # before the reset, as the closed loop
+        model_values.apply(batch)
+    batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    system.set_state(batch, x0)
+    batch.forward()
+    ctrl, stage = batch.ctrl, system.observe_stage
+    start = time.perf_counter()
+    for u, ids in zip(tape.commands, tape.ids):
+        ctrl[:] = u
+        try:
+            batch.step(ids=ids, stage=stage)
+        except mujoco.batch.SimulationError:  # the closed loop's failures, again
+            pass
+    seconds = time.perf_counter() - start
+    gap = np.abs(batch.qpos[tape.live] - tape.qpos[tape.live])
+    return seconds, float(gap.max(initial=0.0))
+
+
+def serve(system, bench, args, tapes: dict[str, Tape], out) -> None:
+    """Answer each thread count on stdin with the seconds of every controller's rollout
+    and replay on that many threads."""
+    x0 = bench.initial_states(system)
+    for line in sys.stdin:
+        if not line.strip():
+            return
+        nthread = int(line)
+        answer = {"rollout_s": {}, "replay_s": {}, "mismatch": 0.0}
+        answer["lanes"] = default_lanes(system, x0, nthread or os.cpu_count() or 1)
+        for label, tape in tapes.items():
+            answer["rollout_s"][label] = closed_loop(system, bench, args, label, nthread)
+            seconds, gap = replay(system, bench, tape, nthread)
+            answer["replay_s"][label] = seconds
+            answer["mismatch"] = max(answer["mismatch"], gap)
+        print(json.dumps(answer), file=out, flush=True)
+
+
+def main() -> None:
+    out = os.fdopen(os.dup(1), "w")  # the answers; anything else printed goes to stderr
+    os.dup2(2, 1)
+    system, bench, args = job(json.loads(sys.argv[1]))
+    tapes = {label: record(system, bench, args, label) for label in bench.controllers}
+    setup = {
+        "benchmark": bench.name,
+        "controllers": list(tapes),
+        "points": len(bench.initial_states(system)),
+        "steps": max(1, round(bench.horizon / system.dt)),
+        "replayed_steps": {label: len(t.ids) for label, t in tapes.items()},
+        "replay_skips_before_step": type(system).before_step is not System.before_step,
+    }
+    print(json.dumps(setup), file=out, flush=True)
+    serve(system, bench, args, tapes, out)
+
+
+if __name__ == "__main__":
+    main()
