@@ -116,14 +116,49 @@ def test_speed_script_prints_every_number(tmp_path):
     assert report["peak_mb"] is None and report["memory_points"] is None
 
 
-def test_the_whole_job_script_times_each_tree_and_its_ratio(tmp_path):
-    """speed/bench_job.py on this tree (a warm-up, then one round): every number it reports
-    is there and finite, the ratio of the first tree to itself is 1."""
+# speed/bench_job.py on threads 1 and 2 of the unicycle (controllers ikc, nsa): what each
+# round times, the ratios, and what a tree's row and the report hold.
+JOB_THREADS = (1, 2)
+JOB_VARIANTS = {"imports"} | {
+    f"{kind}_{T}"
+    for kind in (
+        "job_wall",
+        "job_cpu",
+        "rollout",
+        "replay",
+        *(f"{k}_{c}" for k in ("rollout", "replay") for c in ("ikc", "nsa")),
+    )
+    for T in JOB_THREADS
+}
+JOB_RATIOS = {
+    "job_over_replay_1",
+    "job_over_replay_2",
+    "rollout_over_replay_1",
+    "rollout_over_replay_2",
+    "job_1_over_2",
+}
+JOB_ROW_KEYS = {
+    "setup",
+    "lanes",
+    "mismatch",
+    "rounds",
+    "times",
+    "ratios",
+    "breakdown",
+    "ratios_to_first",
+}
+JOB_KEYS = {"repeats", "threads", "systems", "commits"}
+
+
+def test_the_whole_job_script_times_the_job_against_its_replay(tmp_path):
+    """speed/bench_job.py on this tree (a warm-up, then one round), 4 random starts: every
+    number it reports is there and finite, the ratio of the first tree to itself is 1, and
+    the replay of the recorded commands ends where the closed loops ended, exactly."""
     out = tmp_path / "job.json"
     proc = subprocess.run(
         [sys.executable, str(ROOT / "speed" / "bench_job.py"), "--tree", str(ROOT)]
-        + ["--repeats", "1", "--threads", "1", "--json", str(out)]
-        + ["--", "--size", "2", "--horizon", "0.02"],
+        + ["--repeats", "1", "--threads", "1", "2", "--json", str(out)]
+        + ["--horizon", "0.02", "--points", "4"],
         capture_output=True,
         text=True,
         cwd=tmp_path,
@@ -131,15 +166,20 @@ def test_the_whole_job_script_times_each_tree_and_its_ratio(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
-    assert report["command"][:2] == ["unicycle", "--grid"] and report["repeats"] == 1
-    (first, row), *_ = report["trees"].items()
-    assert set(row) == {
-        "rounds",
-        "wall_s",
-        "cpu_s",
-        "wall_s_ratio_to_first",
-        "cpu_s_ratio_to_first",
-    }
-    assert row["wall_s_ratio_to_first"]["median"] == 1.0
-    assert all(math.isfinite(v) and v > 0 for v in row["wall_s"].values())
+    assert set(report) == JOB_KEYS and report["repeats"] == 1
+    job = report["systems"]["unicycle"]
+    assert job["command"] == "unicycle --grid --horizon 0.02 --samples 4 --seed 0".split()
+    (first, row), *_ = job["trees"].items()
     assert report["commits"][first]
+    assert set(row) == JOB_ROW_KEYS
+    assert row["setup"]["points"] == 4 and row["setup"]["steps"] == 10
+    assert row["setup"]["replayed_steps"] == {"ikc": 10, "nsa": 10}
+    assert row["mismatch"] == 0.0 and not row["setup"]["replay_skips_before_step"]
+    assert set(row["rounds"]) == set(row["times"]) == JOB_VARIANTS
+    assert set(row["ratios"]) == JOB_RATIOS
+    assert set(row["breakdown"]) == {"1", "2"}
+    for stats in [*row["times"].values(), *row["ratios"].values()]:
+        assert set(stats) == {"median", "min", "max"}
+        assert all(math.isfinite(v) and v > 0 for v in stats.values())
+    assert all(r["median"] == 1.0 for r in row["ratios_to_first"].values())
+    assert "whole / replay" in proc.stdout and "closed loops" in proc.stdout
