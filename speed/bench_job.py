@@ -198,9 +198,10 @@ def summarize(row: dict, threads: list[int], first: dict) -> None:
     row["ratios_to_first"] = {k: spread(x / np.asarray(first[k])) for k, x in v.items()}
 
 
-def show(label: str, stats: list[dict], unit: str = "") -> None:
-    cells = [f"{s['median']:8.3f}{unit} [{s['min']:.3f} - {s['max']:.3f}]" for s in stats]
-    print(f"    {label:34s} " + "  ".join(f"{c:28s}" for c in cells))
+def show(label: str, stats: list[dict]) -> None:
+    """One row: the label, then each column's median [min - max]."""
+    cells = [f"{s['median']:8.3f} [{s['min']:.3f} - {s['max']:.3f}]" for s in stats]
+    print((f"    {label:34s} " + "  ".join(f"{c:28s}" for c in cells)).rstrip())
 
 
 def report(system: str, rows: dict, threads: list[int]) -> None:
@@ -214,10 +215,8 @@ def report(system: str, rows: dict, threads: list[int]) -> None:
             + ", ".join(f"{row['lanes'][T]} on {T} thr" for T in threads)
         )
         t, r = row["times"], row["ratios"]
-        print(
-            f"    {'seconds, median [min - max]':34s} "
-            + "  ".join(f"{f'{T} thread(s)':28s}" for T in threads)
-        )
+        heads = "  ".join(f"{f'{T} thread(s)':28s}" for T in threads)
+        print(f"    {'seconds, median [min - max]':34s} {heads}".rstrip())
         show("whole process, wall", [t[f"job_wall_{T}"] for T in threads])
         show("whole process, CPU", [t[f"job_cpu_{T}"] for T in threads])
         show("rollout(), every controller", [t[f"rollout_{T}"] for T in threads])
