@@ -16,6 +16,10 @@ import numpy as np
 
 from nsa.control.linalg import bmv, pinv_mv
 
+# How the runner brings a command into the actuators' ranges (limit_command): scaled
+# keeping its feed-forward, or clipped per actuator.
+LIMITING = ("scale", "clip")
+
 
 @numba.njit(cache=True)
 def _scale_whole(x, lo, hi, out, p) -> bool:

@@ -29,11 +29,10 @@ from nsa.actuators import ForceEnvelope
 from nsa.control import BaseController, InputLimits
 from nsa.control.linalg import bmv
 from nsa.gl import import_mujoco
-from nsa.limits import at_bound, limit_command
+from nsa.limits import LIMITING, at_bound, limit_command
 from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
 from nsa.sensing import Sensing
-from nsa.spec import LIMITING  # how the runner brings a command into the actuators' ranges
 from nsa.systems import Observation, System
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL

@@ -29,6 +29,7 @@ import numpy as np
 from nsa.control import BaseController, controller_class
 from nsa.errors import BenchmarkError, ControllerError, GridError, SpecError, check_keys
 from nsa.grid import Axis, Grid
+from nsa.limits import LIMITING
 from nsa.model_params import ModelParam, ModelValues, check_values
 from nsa.sensing import Sensing
 from nsa.systems import System
@@ -54,7 +55,6 @@ FILE_KEYS = (
     "ceiling",
     "controllers",
 )
-LIMITING = ("scale", "clip")  # how the runner brings a command into the actuators' ranges
 
 
 @dataclass(frozen=True)
