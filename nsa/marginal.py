@@ -10,7 +10,7 @@ basin's edge, a discontinuous law at the goal): an outcome that such a perturbat
 cannot be compared across machines, and the CI regression compares the robust ones only
 (tests/test_regression.py).
 
-The directions are keyed by each point's global index in its sweep (rollout.point_normals),
+The directions are keyed by each point's global index in its sweep (nsa.sensing.point_normals),
 so a chunked sweep perturbs every point as the whole sweep does.
 """
 
@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from nsa.grid import Axis, Grid
-from nsa.rollout import point_normals
+from nsa.sensing import point_normals
 
 PERTURBATION = 1e-9  # of the grid's scale, per component
 REFERENCE_DIRECTIONS = 4  # the --marginal of the committed reference runs and CI baselines

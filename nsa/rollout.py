@@ -17,7 +17,6 @@ import math
 import os
 import sys
 import time
-from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -32,8 +31,8 @@ from nsa.gl import import_mujoco
 from nsa.limits import LIMITING, at_bound, limit_command
 from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
-from nsa.sensing import Sensing
-from nsa.systems import Observation, System
+from nsa.sensing import Measurement, Sensing
+from nsa.systems import System
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL
 
@@ -109,73 +108,6 @@ def _warning_reason(before: np.ndarray, now: np.ndarray) -> np.ndarray:
     )
 
 
-def _splitmix(z: np.ndarray) -> np.ndarray:
-    """The splitmix64 finaliser, a bijection of uint64 that mixes every bit (wraps mod 2^64)."""
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return z ^ (z >> np.uint64(31))
-
-
-def point_normals(seed: int, points: np.ndarray, draw: int, n: int) -> np.ndarray:
-    """Standard normals (B, n), a pure function of (seed, global point index, draw number,
-    component): counter-based, so that a point's noise does not depend on which other
-    points share its batch, and a sweep split into chunks senses what it does whole."""
-    # uint64 arrays throughout: numpy wraps array arithmetic silently, scalars would warn
-    key = _splitmix(np.array([seed], dtype=np.uint64) ^ np.uint64(0x9E3779B97F4A7C15))
-    key = _splitmix(_splitmix(key ^ np.asarray(points, dtype=np.uint64)) ^ np.uint64(draw))
-    lanes = np.arange(2 * n, dtype=np.uint64) * np.uint64(0xD1B54A32D192ED03)
-    bits = _splitmix(key[:, None] ^ lanes) >> np.uint64(11)  # 53 random bits each
-    u = bits.astype(float) * 2.0**-53
-    radius = np.sqrt(-2.0 * np.log(1.0 - u[:, :n]))  # Box-Muller; 1 - u in (0, 1]
-    return radius * np.cos(2.0 * np.pi * u[:, n:])
-
-
-# The rate sensors' noise is drawn from draw numbers this far up, apart from the state's.
-RATE_DRAWS = 2**40
-
-
-class Measurement:
-    """What the controller is given: the true observation `lag` steps late, plus noise;
-    and the noise on the rates its inner loops measure (System.rate_names), if any.
-
-    The noise of a start at its d-th reading is drawn from (seed, its global index in the
-    sweep, d) alone (point_normals), whatever batch it runs in."""
-
-    def __init__(self, system: System, sensing: Sensing, points: np.ndarray):
-        self.lag = sensing.delay_steps(system.dt)
-        self.past: deque[Observation] = deque(maxlen=self.lag + 1)
-        self.std = system.to_internal(sensing.noise_std(system.state_names))
-        self.noisy = bool(self.std.any())
-        scale = np.where(system.rate_angular, np.pi / 180.0, 1.0)  # deg/s -> rad/s
-        self.rate_std = scale * sensing.noise_std(system.rate_names)
-        self.seed = sensing.seed
-        self.points = points  # the global index of each start of the batch
-        self.draws = 0
-        self.rate_draws = 0
-
-    def record(self, obs: Observation) -> None:
-        """Every step's true observation; copies, as the next step overwrites the batch."""
-        self.past.append(Observation(*(np.array(a) for a in obs)) if self.lag else obs)
-
-    def read(self) -> Observation:
-        """The measurement a command is computed from: `lag` steps ago (or the first)."""
-        obs = self.past[0]
-        if self.noisy:
-            noise = self.std * point_normals(self.seed, self.points, self.draws, len(self.std))
-            self.draws += 1
-            obs = obs._replace(x=obs.x + noise)
-        return obs
-
-    def rate_noise(self) -> np.ndarray | None:
-        """Noise (B, len(rate_names)) on the inner loops' rates for this command, or None
-        where they are exact."""
-        if not self.rate_std.any():
-            return None
-        draw = RATE_DRAWS + self.rate_draws
-        self.rate_draws += 1
-        return self.rate_std * point_normals(self.seed, self.points, draw, len(self.rate_std))
-
-
 def rollout(
     system: System,
     controller: BaseController,
@@ -213,7 +145,7 @@ def rollout(
     if given, sees the batch after every step k (k = 0 before the first) and which
     simulations have diverged by then, e.g. to render frames. `points` (B,): the global
     index of each start in its sweep (default 0 to B - 1), which keys its sensor noise
-    (Measurement): a start run twice with one index senses the same noise.
+    (nsa.sensing.Measurement): a start run twice with one index senses the same noise.
     `model_values`: per-simulation model parameters (one row per start), written into the
     Batch with Batch.expand; each lane takes its own starts' rows.
     """

@@ -5,8 +5,8 @@ import pytest
 
 from nsa.actuators import actuator_ranges
 from nsa.limits import limit_controls
-from nsa.rollout import Measurement, rollout
-from nsa.sensing import Sensing, SensingError
+from nsa.rollout import rollout
+from nsa.sensing import Measurement, Sensing, SensingError
 from nsa.spec import default_benchmark
 from nsa.systems import Unicycle, get_system
 
