@@ -16,7 +16,6 @@ import copy
 import math
 import os
 import sys
-import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ from nsa.actuators import ForceEnvelope
 from nsa.control import BaseController, InputLimits
 from nsa.control.linalg import bmv
 from nsa.gl import import_mujoco
+from nsa.lanes import default_lanes
 from nsa.limits import LIMITING, at_bound, limit_command
 from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
@@ -138,7 +138,8 @@ def rollout(
     alone between steps; lanes overlap one lane's numpy with another's physics
     (Batch.step releases the GIL). Each simulation is independent of the others, so the
     outcome is the same whatever the lanes (tests/test_rollout.py). By default (None)
-    `default_lanes` picks them; an `observer` needs the one Batch, so it runs one lane.
+    `nsa.lanes.default_lanes` picks them; an `observer` needs the one Batch, so it runs
+    one lane.
 
     States are recorded every few steps: at most `record_samples` per simulation and at
     most `record_mb` megabytes in all, whichever is coarser. `observer(k, batch, diverged)`,
@@ -216,52 +217,6 @@ def rollout(
     bar.update(steps - bar.n)
     bar.close()
     return out
-
-
-# The fewest starts a lane gets: below it, the per-step Python calls of another lane cost
-# more than the overlap saves.
-MIN_LANE_POINTS = 64
-# The least time a simulation step takes where lanes pay. The lanes' numpy runs in turn
-# under the GIL, each lane's as many numpy calls as one Batch's, so lanes only pay where
-# the physics they overlap is heavy: on 2 threads they take the vehicles (2.0-2.6 us a
-# step by physics_step_us) 1.06-1.3x (2,000 starts) to 1.5-1.9x (256) the time of one
-# Batch, and save the unicycle (9.4 us) and the floating arm (11.7) 3-14%, the tailed
-# robot (14) 3% to -11% in noisy runs (speed/bench_rollout.py, lanes against one Batch;
-# docs/scaling.md).
-MIN_LANE_STEP_US = 4.0
-PROBE_POINTS, PROBE_STEPS = 32, 10
-
-
-def default_lanes(system: System, x0: np.ndarray, threads: int) -> int:
-    """One lane per thread where every lane gets at least MIN_LANE_POINTS starts and a
-    simulation step costs at least MIN_LANE_STEP_US (measured: physics_step_us), else one.
-    A timing may pick either way near the bound; the outcome is the same."""
-    lanes = max(1, min(threads, len(x0) // MIN_LANE_POINTS))
-    if lanes > 1 and physics_step_us(system, x0) < MIN_LANE_STEP_US:
-        return 1
-    return lanes
-
-
-def physics_step_us(system: System, x0: np.ndarray) -> float:
-    """What one simulation step costs, in microseconds: a Batch on one thread stepping
-    PROBE_POINTS of the starts PROBE_STEPS times, at rest (controls zero), warmed up."""
-    finite = np.flatnonzero(np.isfinite(x0).all(axis=-1))  # the others fail at once
-    if not len(finite):
-        return math.inf
-    pick = np.linspace(0, len(finite) - 1, min(PROBE_POINTS, len(finite))).astype(int)
-    starts = x0[finite[pick]]
-    probe = copy.copy(system)  # set_state may keep views of its Batch, as a lane's copy
-    batch = mujoco.batch.Batch(system.model, len(starts), nthread=1)
-    try:
-        batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-        probe.set_state(batch, starts)
-        batch.forward()
-        batch.step(nstep=2)
-        start = time.perf_counter()
-        batch.step(nstep=PROBE_STEPS)
-    except Exception:  # a start that fails fails in the rollout itself, reported there
-        return math.inf
-    return (time.perf_counter() - start) / (PROBE_STEPS * len(starts)) * 1e6
 
 
 def concatenate(parts: list[Rollout]) -> Rollout:

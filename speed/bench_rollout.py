@@ -13,7 +13,7 @@ starts in its box) for the same number of steps K = horizon / timestep:
                  Python work, its floor; on 1 thread and on all threads
   closed loop    `nsa.rollout.rollout` with --controller (NSA), the whole call, and with
                  --compare (e.g. nsa_qp) in the same rounds; on 1 thread and on all
-                 (as rollout's default_lanes picks, and both ways: in one Batch with
+                 (as nsa.lanes.default_lanes picks, and both ways: in one Batch with
                  lanes = 1, and in one lane per thread); and
                  on 1 thread in one Batch its time inside Batch.step alone (StepTimer):
                  its physics under its own commands, told from its Python
@@ -44,8 +44,9 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from nsa.lanes import default_lanes
 from nsa.limits import limit_controls
-from nsa.rollout import default_lanes, rollout
+from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.suite import SingleSim
 from nsa.systems import get_system, single
