@@ -60,6 +60,27 @@ class Rollout:
         return Rollout(records, self.times, self.trajectory[index], self.error)
 
 
+def concatenate(parts: list[Rollout]) -> Rollout:
+    """The rollouts of consecutive blocks of starts, in start order, as one: a rollout's
+    lanes, or a sweep's chunks (nsa.scale). A record that some blocks lack (a controller
+    event raised in some block only) counts zero steps in the others."""
+    keys = list(dict.fromkeys(k for r in parts for k in r.records))
+    records = {
+        k: np.concatenate(
+            [
+                r.records[k]
+                if k in r.records
+                else np.zeros(len(r.records["converged"]), dtype=np.int64)
+                for r in parts
+            ]
+        )
+        for k in keys
+    }
+    trajectory = np.concatenate([r.trajectory for r in parts])
+    error = next((r.error for r in parts if r.error is not None), None)
+    return Rollout(records, parts[0].times, trajectory, error)
+
+
 def checked_command(
     controller: BaseController, e, J, f, limits, m: int, inputs, live: np.ndarray
 ) -> tuple:
@@ -217,26 +238,6 @@ def rollout(
     bar.update(steps - bar.n)
     bar.close()
     return out
-
-
-def concatenate(parts: list[Rollout]) -> Rollout:
-    """The rollouts of consecutive blocks of starts as one. A controller event raised in
-    some block only counts zero steps in the others."""
-    keys = list(dict.fromkeys(k for r in parts for k in r.records))
-    records = {
-        k: np.concatenate(
-            [
-                r.records[k]
-                if k in r.records
-                else np.zeros(len(r.records["converged"]), dtype=np.int64)
-                for r in parts
-            ]
-        )
-        for k in keys
-    }
-    trajectory = np.concatenate([r.trajectory for r in parts])
-    error = next((r.error for r in parts if r.error is not None), None)
-    return Rollout(records, parts[0].times, trajectory, error)
 
 
 def _closed_loop(

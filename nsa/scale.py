@@ -22,7 +22,7 @@ from nsa import chunks as chunks_mod
 from nsa import provenance
 from nsa.backends import Backend
 from nsa.manifest import DONE, FAILED, PENDING, Manifest
-from nsa.rollout import Rollout
+from nsa.rollout import Rollout, concatenate
 from nsa.spec import Benchmark
 from nsa.sweep import summarize_sweep
 from nsa.systems import System, system_ref
@@ -48,14 +48,6 @@ def identity(system: System, bench: Benchmark, record_mb: float, marginal: int =
         "record_mb": record_mb,
         "marginal": marginal,
     }
-
-
-def merge(parts: list[Rollout]) -> Rollout:
-    """Chunks of one controller, in start order, as one Rollout."""
-    records = {k: np.concatenate([p.records[k] for p in parts]) for k in parts[0].records}
-    error = next((p.error for p in parts if p.error is not None), None)
-    trajectory = np.concatenate([p.trajectory for p in parts])
-    return Rollout(records, parts[0].times, trajectory, error)
 
 
 def run(
@@ -123,7 +115,9 @@ def run(
     for label in bench.controllers:
         mine = [c for c in manifest.chunks if c.label == label]
         if all(c.id in parts for c in mine):
-            rollouts[label] = merge([parts[c.id] for c in sorted(mine, key=lambda c: c.start)])
+            rollouts[label] = concatenate(
+                [parts[c.id] for c in sorted(mine, key=lambda c: c.start)]
+            )
     summary = None
     if rollouts:
         summary = summarize_sweep(system, bench, rollouts, benchmark_file)

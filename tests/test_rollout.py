@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from nsa.rollout import rollout
+from nsa.rollout import Rollout, concatenate, rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import SYSTEMS
 
@@ -66,3 +66,22 @@ def test_default_lanes_give_the_outcome_of_one_batch(name):
 def test_bad_lanes_rejected(lanes):
     with pytest.raises(ValueError, match="lanes"):
         run("unicycle", None, lanes)
+
+
+def test_concatenate_counts_a_record_missing_in_a_block_as_zero():
+    """The merge of lanes and of a sweep's chunks (nsa.scale): a controller event that
+    one block never raised has no record there, and counts zero steps for its points."""
+    times = np.array([0.0, 0.1])
+
+    def part(n, **events):
+        records = {"converged": np.ones(n, dtype=bool), **events}
+        return Rollout(records, times, np.zeros((n, 2, 3), dtype=np.float32))
+
+    merged = concatenate(
+        [part(2), part(3, active_set=np.array([4, 0, 1])), part(1, qp_fallback=np.array([7]))]
+    )
+    assert list(merged.records) == ["converged", "active_set", "qp_fallback"]
+    np.testing.assert_array_equal(merged.records["active_set"], [0, 0, 4, 0, 1, 0])
+    np.testing.assert_array_equal(merged.records["qp_fallback"], [0, 0, 0, 0, 0, 7])
+    assert merged.records["active_set"].dtype == np.int64
+    assert merged.trajectory.shape == (6, 2, 3) and merged.times is times
