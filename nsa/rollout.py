@@ -8,6 +8,12 @@ is recorded of a diverged simulation after its failure: MuJoCo resets it to the 
 default pose, which must not read as a state it reached. A simulation that the system
 scores (`System.scored`, e.g. a jump at touchdown) stops too, without failing: its state is
 kept as it was at that moment, so its records judge that moment.
+
+What an episode is (target, tolerances, sensing, limiting, its steps and the steps it
+records) is one value, an `Episode`, built from a benchmark (`Episode.from_benchmark`) or
+directly; `run_episode` runs it from a batch of starts, `rollout` is the same run from
+keyword arguments. The lanes (nsa.lanes) and the merge of their parts (`concatenate`)
+are around the loop; `_closed_loop` is the loop itself.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import sys
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from tqdm import tqdm
@@ -33,6 +40,9 @@ from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
 from nsa.sensing import Measurement, Sensing
 from nsa.systems import System
+
+if TYPE_CHECKING:
+    from nsa.spec import Benchmark
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL
 
@@ -79,6 +89,244 @@ def concatenate(parts: list[Rollout]) -> Rollout:
     trajectory = np.concatenate([r.trajectory for r in parts])
     error = next((r.error for r in parts if r.error is not None), None)
     return Rollout(records, parts[0].times, trajectory, error)
+
+
+RECORD_SAMPLES = 400  # the most samples a simulation's trajectory keeps, by default
+RECORD_MB = 64.0  # the most megabytes a rollout's trajectories take, by default
+
+
+def episode_steps(horizon: float, dt: float) -> int:
+    """The physics steps of `dt` seconds in `horizon` seconds (at least one)."""
+    if not (math.isfinite(horizon) and horizon > 0):
+        raise ValueError(f"horizon must be positive and finite, got {horizon}")
+    return max(1, round(horizon / dt))
+
+
+def sampled_steps(
+    steps: int,
+    simulations: int,
+    n: int,
+    record_samples: int = RECORD_SAMPLES,
+    record_mb: float = RECORD_MB,
+) -> np.ndarray:
+    """The steps whose states an episode of `steps` steps records: every few steps from
+    the first, and the last: at most `record_samples` per simulation, and at most
+    `record_mb` megabytes of states (float32, `n` components) for `simulations`
+    simulations in all, whichever is coarser. The one sampling rule: a sweep's chunks
+    record the samples of the whole sweep by giving it the whole sweep's `simulations`."""
+    every = max(
+        math.ceil((steps + 1) / record_samples),
+        math.ceil((steps + 1) * simulations * n * 4 / (record_mb * 2**20)),
+    )
+    return np.unique(np.r_[np.arange(0, steps + 1, every), steps])  # the end included
+
+
+@dataclass(frozen=True, eq=False)
+class Episode:
+    """What one run of a controller is, the same for every start: the error driven to
+    `target` (the state, internal units) and judged by `tolerance` (one per error
+    measure), the controller seeing through `sensing` and its commands limited by
+    `limiting` (LIMITING: "scale" keeps a command's feed-forward, "clip" clips per
+    actuator; nsa.limits.limit_command), for `steps` physics steps, the states recorded
+    at the steps `sampled` (increasing, ending at `steps`; see sampled_steps)."""
+
+    target: np.ndarray
+    tolerance: np.ndarray
+    steps: int
+    sampled: np.ndarray
+    sensing: Sensing = Sensing()
+    limiting: str = "scale"
+
+    def __post_init__(self):
+        if self.limiting not in LIMITING:
+            raise ValueError(
+                f"limiting must be one of {', '.join(LIMITING)}, got {self.limiting!r}"
+            )
+        if not (isinstance(self.steps, int | np.integer) and self.steps >= 1):
+            raise ValueError(f"steps must be a whole number of at least 1, got {self.steps!r}")
+        sampled = np.asarray(self.sampled)
+        if not (
+            sampled.ndim == 1
+            and len(sampled)
+            and np.issubdtype(sampled.dtype, np.integer)
+            and sampled[0] >= 0
+            and (np.diff(sampled) > 0).all()
+            and sampled[-1] == self.steps
+        ):
+            raise ValueError(
+                f"sampled must be increasing steps from 0 on, the last {self.steps}; "
+                f"got {self.sampled!r}"
+            )
+        object.__setattr__(self, "sampled", sampled)
+
+    @classmethod
+    def from_benchmark(
+        cls,
+        bench: Benchmark,
+        system: System,
+        label: str,
+        *,
+        simulations: int,
+        record_samples: int = RECORD_SAMPLES,
+        record_mb: float = RECORD_MB,
+    ) -> Episode:
+        """Controller `label`'s episode of `bench` on `system` (bench.make_system): its
+        target, tolerances, sensing, limiting and horizon, the states sampled as those of
+        `simulations` simulations under record_samples and record_mb (sampled_steps)."""
+        target, tolerance = bench.target_state(system), bench.tolerances(system)
+        limiting = bench.limiting(label)
+        steps = episode_steps(bench.horizon, system.dt)
+        sampled = sampled_steps(steps, simulations, system.n, record_samples, record_mb)
+        return cls(target, tolerance, steps, sampled, bench.sensing, limiting)
+
+
+Observer = Callable[[int, mujoco.batch.Batch, np.ndarray], None]
+
+
+def rollout(
+    system: System,
+    controller: BaseController,
+    x0: np.ndarray,
+    target: np.ndarray,
+    horizon: float,
+    tolerance: np.ndarray,
+    *,
+    sensing: Sensing = Sensing(),
+    limiting: str = "scale",
+    record_samples: int = RECORD_SAMPLES,
+    record_mb: float = RECORD_MB,
+    nthread: int = 0,
+    lanes: int | None = None,
+    progress: bool = True,
+    desc: str | None = None,
+    points: np.ndarray | None = None,
+    observer: Observer | None = None,
+    model_values: ModelValues | None = None,
+) -> Rollout:
+    """Run `controller` on `system` from every initial condition x0 (B, n or n + setup)
+    for `horizon` seconds: run_episode of the Episode these arguments give, its states
+    recorded at most `record_samples` per simulation and at most `record_mb` megabytes in
+    all, whichever is coarser (sampled_steps). Commands beyond the actuators' ranges are
+    scaled down keeping their feed-forward (`limiting="scale"`, see limit_command) or
+    clipped per actuator (`"clip"`). The other arguments are run_episode's."""
+    # checked in the order they always have been; run_episode checks the starts again
+    steps = episode_steps(horizon, system.dt)
+    if limiting not in LIMITING:
+        raise ValueError(f"limiting must be one of {', '.join(LIMITING)}, got {limiting!r}")
+    x0, points = _starts(system, x0, points, model_values)
+    sensing.validate(system.state_names, system.dt, system.rate_names)
+    sampled = sampled_steps(steps, len(x0), system.n, record_samples, record_mb)
+    return run_episode(
+        system,
+        controller,
+        Episode(target, tolerance, steps, sampled, sensing, limiting),
+        x0,
+        nthread=nthread,
+        lanes=lanes,
+        progress=progress,
+        desc=desc,
+        points=points,
+        observer=observer,
+        model_values=model_values,
+    )
+
+
+def run_episode(
+    system: System,
+    controller: BaseController,
+    episode: Episode,
+    x0: np.ndarray,
+    *,
+    nthread: int = 0,
+    lanes: int | None = None,
+    progress: bool = True,
+    desc: str | None = None,
+    points: np.ndarray | None = None,
+    observer: Observer | None = None,
+    model_values: ModelValues | None = None,
+) -> Rollout:
+    """Run `controller` on `system` through `episode` from every initial condition x0
+    (B, n or n + setup).
+
+    `nthread` CPU threads (0: all) run it as `lanes` sub-batches side by side, each its
+    own Batch on nthread / lanes threads and its own (shallow) copy of the system. One
+    Batch's threads share out the physics only, and the controller's numpy then runs
+    alone between steps; lanes overlap one lane's numpy with another's physics
+    (Batch.step releases the GIL). Each simulation is independent of the others, so the
+    outcome is the same whatever the lanes (tests/test_rollout.py). By default (None)
+    `nsa.lanes.default_lanes` picks them; an `observer` needs the one Batch, so it runs
+    one lane.
+
+    `observer(k, batch, diverged)`, if given, sees the batch after every step k (k = 0
+    before the first) and which simulations have diverged by then, e.g. to render frames.
+    `points` (B,): the global index of each start in its sweep (default 0 to B - 1),
+    which keys its sensor noise (nsa.sensing.Measurement): a start run twice with one
+    index senses the same noise. `model_values`: per-simulation model parameters (one row
+    per start), written into the Batch with Batch.expand; each lane takes its own starts'
+    rows.
+    """
+    x0, points = _starts(system, x0, points, model_values)
+    episode.sensing.validate(system.state_names, system.dt, system.rate_names)
+    B = len(x0)
+    threads = nthread or os.cpu_count() or 1
+    if lanes is None:
+        lanes = 1 if observer is not None else default_lanes(system, x0, threads)
+    if not 1 <= lanes <= max(1, B) or (observer is not None and lanes > 1):
+        raise ValueError(f"lanes must be 1 to {B} (1 with an observer), got {lanes}")
+    bar = tqdm(
+        total=episode.steps,
+        desc=desc or controller.name,
+        disable=not progress,
+        file=sys.stderr,
+        mininterval=0.5,
+        unit="step",
+    )
+    # A system keeps per-batch state (views of its Batch, an estimate) in attributes that
+    # set_state assigns: a shallow copy per lane keeps each lane's to itself.
+    systems = [system] + [copy.copy(system) for _ in range(lanes - 1)]
+
+    def lane(i: int, part: np.ndarray) -> Rollout:
+        return _closed_loop(
+            systems[i],
+            controller,
+            episode,
+            x0[part],
+            points=points[part],
+            model_values=None if model_values is None else model_values.take(part),
+            nthread=max(1, threads // lanes) if lanes > 1 else nthread,
+            bar=bar if i == 0 else None,
+            observer=observer,
+        )
+
+    parts = np.array_split(np.arange(B), lanes)
+    if lanes == 1:
+        out = lane(0, parts[0])
+    else:
+        with ThreadPoolExecutor(lanes) as pool:
+            out = concatenate(list(pool.map(lane, range(lanes), parts)))
+    bar.update(episode.steps - bar.n)
+    bar.close()
+    return out
+
+
+def _starts(
+    system: System, x0, points: np.ndarray | None, model_values: ModelValues | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The starts x0 (B, n or n + setup) as floats and their global indices, checked
+    against the system, each other and the model values."""
+    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+    B, n = x0.shape[0], system.n
+    points = np.arange(B) if points is None else np.asarray(points)
+    if points.shape != (B,):
+        raise ValueError(f"points has shape {points.shape} for {B} starts")
+    if x0.shape[1] not in (n, len(system.initial_names)):
+        raise ValueError(
+            f"{system.name}: initial conditions need {n} state components, "
+            f"or {len(system.initial_names)} with the setup, got {x0.shape[1]}"
+        )
+    if model_values is not None and len(model_values.values) != B:
+        raise ValueError(f"model_values has {len(model_values.values)} rows for {B} starts")
+    return x0, points
 
 
 def checked_command(
@@ -129,136 +377,23 @@ def _warning_reason(before: np.ndarray, now: np.ndarray) -> np.ndarray:
     )
 
 
-def rollout(
-    system: System,
-    controller: BaseController,
-    x0: np.ndarray,
-    target: np.ndarray,
-    horizon: float,
-    tolerance: np.ndarray,
-    *,
-    sensing: Sensing = Sensing(),
-    limiting: str = "scale",
-    record_samples: int = 400,
-    record_mb: float = 64.0,
-    nthread: int = 0,
-    lanes: int | None = None,
-    progress: bool = True,
-    desc: str | None = None,
-    points: np.ndarray | None = None,
-    observer: Callable[[int, mujoco.batch.Batch, np.ndarray], None] | None = None,
-    model_values: ModelValues | None = None,
-) -> Rollout:
-    """Run `controller` on `system` from every initial condition x0 (B, n or n + setup)
-    for `horizon` seconds. Commands beyond the actuators' ranges are scaled down as a whole
-    (`limiting="scale"`, see limit_controls) or clipped per actuator (`"clip"`).
-
-    `nthread` CPU threads (0: all) run it as `lanes` sub-batches side by side, each its
-    own Batch on nthread / lanes threads and its own (shallow) copy of the system. One
-    Batch's threads share out the physics only, and the controller's numpy then runs
-    alone between steps; lanes overlap one lane's numpy with another's physics
-    (Batch.step releases the GIL). Each simulation is independent of the others, so the
-    outcome is the same whatever the lanes (tests/test_rollout.py). By default (None)
-    `nsa.lanes.default_lanes` picks them; an `observer` needs the one Batch, so it runs
-    one lane.
-
-    States are recorded every few steps: at most `record_samples` per simulation and at
-    most `record_mb` megabytes in all, whichever is coarser. `observer(k, batch, diverged)`,
-    if given, sees the batch after every step k (k = 0 before the first) and which
-    simulations have diverged by then, e.g. to render frames. `points` (B,): the global
-    index of each start in its sweep (default 0 to B - 1), which keys its sensor noise
-    (nsa.sensing.Measurement): a start run twice with one index senses the same noise.
-    `model_values`: per-simulation model parameters (one row per start), written into the
-    Batch with Batch.expand; each lane takes its own starts' rows.
-    """
-    if not (math.isfinite(horizon) and horizon > 0):
-        raise ValueError(f"horizon must be positive and finite, got {horizon}")
-    if limiting not in LIMITING:
-        raise ValueError(f"limiting must be one of {', '.join(LIMITING)}, got {limiting!r}")
-    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
-    B, n = x0.shape[0], system.n
-    points = np.arange(B) if points is None else np.asarray(points)
-    if points.shape != (B,):
-        raise ValueError(f"points has shape {points.shape} for {B} starts")
-    if x0.shape[1] not in (n, len(system.initial_names)):
-        raise ValueError(
-            f"{system.name}: initial conditions need {n} state components, "
-            f"or {len(system.initial_names)} with the setup, got {x0.shape[1]}"
-        )
-    if model_values is not None and len(model_values.values) != B:
-        raise ValueError(f"model_values has {len(model_values.values)} rows for {B} starts")
-    sensing.validate(system.state_names, system.dt, system.rate_names)
-    steps = max(1, round(horizon / system.dt))
-    every = max(
-        math.ceil((steps + 1) / record_samples),
-        math.ceil((steps + 1) * B * n * 4 / (record_mb * 2**20)),
-    )
-    sampled = np.unique(np.r_[np.arange(0, steps + 1, every), steps])  # the end included
-    threads = nthread or os.cpu_count() or 1
-    if lanes is None:
-        lanes = 1 if observer is not None else default_lanes(system, x0, threads)
-    if not 1 <= lanes <= max(1, B) or (observer is not None and lanes > 1):
-        raise ValueError(f"lanes must be 1 to {B} (1 with an observer), got {lanes}")
-    bar = tqdm(
-        total=steps,
-        desc=desc or controller.name,
-        disable=not progress,
-        file=sys.stderr,
-        mininterval=0.5,
-        unit="step",
-    )
-    # A system keeps per-batch state (views of its Batch, an estimate) in attributes that
-    # set_state assigns: a shallow copy per lane keeps each lane's to itself.
-    systems = [system] + [copy.copy(system) for _ in range(lanes - 1)]
-
-    def lane(i: int, part: np.ndarray) -> Rollout:
-        return _closed_loop(
-            systems[i],
-            controller,
-            x0[part],
-            target,
-            tolerance,
-            sensing,
-            limiting,
-            steps,
-            sampled,
-            max(1, threads // lanes) if lanes > 1 else nthread,
-            bar if i == 0 else None,
-            observer,
-            points[part],
-            None if model_values is None else model_values.take(part),
-        )
-
-    parts = np.array_split(np.arange(B), lanes)
-    if lanes == 1:
-        out = lane(0, parts[0])
-    else:
-        with ThreadPoolExecutor(lanes) as pool:
-            out = concatenate(list(pool.map(lane, range(lanes), parts)))
-    bar.update(steps - bar.n)
-    bar.close()
-    return out
-
-
 def _closed_loop(
     system: System,
     controller: BaseController,
+    episode: Episode,
     x0: np.ndarray,
-    target: np.ndarray,
-    tolerance: np.ndarray,
-    sensing: Sensing,
-    limiting: str,
-    steps: int,
-    sampled: np.ndarray,
-    nthread: int,
-    bar,
-    observer,
+    *,
     points: np.ndarray,
-    model_values: ModelValues | None = None,
+    model_values: ModelValues | None,
+    nthread: int,
+    bar: tqdm | None,
+    observer: Observer | None,
 ) -> Rollout:
-    """One lane of `rollout`: the starts x0 in one Batch, stepped `steps` times, the
-    states recorded at the steps `sampled`; `bar`, if given, shows its progress;
-    `points` are the starts' global indices (for their sensing noise)."""
+    """One lane of a run: `episode` from the starts x0 in one Batch on `nthread` threads;
+    `points` are the starts' global indices (for their sensing noise), `model_values`
+    their model parameters; `bar`, if given, shows its progress."""
+    target, tolerance, sensing = episode.target, episode.tolerance, episode.sensing
+    steps, sampled = episode.steps, episode.sampled
     B, n = x0.shape[0], system.n
     model = system.model
     hold = sensing.hold_steps(system.dt)
@@ -363,7 +498,7 @@ def _closed_loop(
                     failures.mark(~failures.diverged, fault)
                     break
                 command = limit_command(
-                    bmv(G, u) + c, ctrlrange, limiting, G, c, sensed.J, sensed.f
+                    bmv(G, u) + c, ctrlrange, episode.limiting, G, c, sensed.J, sensed.f
                 )
             if not np.isfinite(command).all():  # the whole batch first: rare, cheap
                 bad = ~np.isfinite(command).all(axis=-1)

@@ -1,9 +1,10 @@
-"""The closed loop's lanes: sub-batches run side by side give the outcome of one batch."""
+"""The closed loop's lanes: sub-batches run side by side give the outcome of one batch; its
+episode, from a benchmark or built directly, with the sampled steps its caller picks."""
 
 import numpy as np
 import pytest
 
-from nsa.rollout import Rollout, concatenate, rollout
+from nsa.rollout import Episode, Rollout, concatenate, rollout, run_episode, sampled_steps
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import SYSTEMS
 
@@ -85,3 +86,63 @@ def test_concatenate_counts_a_record_missing_in_a_block_as_zero():
     np.testing.assert_array_equal(merged.records["qp_fallback"], [0, 0, 0, 0, 0, 7])
     assert merged.records["active_set"].dtype == np.int64
     assert merged.trajectory.shape == (6, 2, 3) and merged.times is times
+
+
+def test_an_episode_from_its_benchmark_runs_as_the_keyword_rollout():
+    cls = SYSTEMS["unicycle"]
+    bench = load_benchmark(benchmark_path(cls, None)).with_overrides(horizon=0.4)
+    system = bench.make_system(cls, None)
+    x0 = bench.initial_states(system)
+    x0 = x0[np.linspace(0, len(x0) - 1, 12).astype(int)]  # as run() picks them
+    label = list(bench.controllers)[-1]
+    controller = bench.build_controllers()[label]
+    episode = Episode.from_benchmark(bench, system, label, simulations=len(x0))
+    assert episode.steps == round(0.4 / system.dt)
+    assert episode.limiting == bench.limiting(label) and episode.sensing == bench.sensing
+    by_episode = run_episode(system, controller, episode, x0, nthread=2, progress=False)
+    by_keywords = run("unicycle", None, None, points=12)
+    for key, value in by_keywords.records.items():
+        np.testing.assert_array_equal(value, by_episode.records[key], err_msg=key)
+    np.testing.assert_array_equal(by_keywords.times, by_episode.times)
+    np.testing.assert_array_equal(by_keywords.trajectory, by_episode.trajectory)
+
+
+def test_the_caller_picks_the_sampled_steps():
+    """Sampled steps given: the states of those steps, as every-step sampling has them."""
+    cls = SYSTEMS["unicycle"]
+    bench = load_benchmark(benchmark_path(cls, None))
+    system = bench.make_system(cls, None)
+    x0 = bench.initial_states(system)[:4]
+    controller = bench.build_controllers()["nsa"]
+    target, tolerance = bench.target_state(system), bench.tolerances(system)
+
+    def trajectory(sampled):
+        episode = Episode(target, tolerance, 50, np.asarray(sampled), bench.sensing)
+        r = run_episode(system, controller, episode, x0, nthread=1, progress=False)
+        np.testing.assert_allclose(r.times, np.asarray(sampled) * system.dt)
+        return r.trajectory
+
+    every = trajectory(np.arange(51))
+    np.testing.assert_array_equal(trajectory([0, 7, 20, 50]), every[:, [0, 7, 20, 50]])
+    rule = sampled_steps(50, len(x0), system.n, record_samples=10)
+    np.testing.assert_array_equal(rule, np.r_[0:51:6, 50])
+    np.testing.assert_array_equal(trajectory(rule), every[:, rule])
+
+
+@pytest.mark.parametrize(
+    "change,message",
+    [
+        ({"limiting": "squash"}, "limiting must be one of scale, clip"),
+        ({"steps": 0}, "steps must be a whole number"),
+        ({"steps": 2.5}, "steps must be a whole number"),
+        ({"sampled": np.array([0, 5])}, "sampled must be increasing steps"),
+        ({"sampled": np.array([0, 5, 5, 10])}, "sampled must be increasing steps"),
+        ({"sampled": np.array([-1, 10])}, "sampled must be increasing steps"),
+        ({"sampled": np.array([0.0, 10.0])}, "sampled must be increasing steps"),
+        ({"sampled": np.array([], dtype=int)}, "sampled must be increasing steps"),
+    ],
+)
+def test_bad_episode_rejected(change, message):
+    given = {"steps": 10, "sampled": np.array([0, 5, 10]), "limiting": "scale", **change}
+    with pytest.raises(ValueError, match=message):
+        Episode(np.zeros(3), np.ones(2), **given)
