@@ -9,7 +9,6 @@ turns the rollouts into the summary that summary.json holds.
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 from datetime import UTC, datetime
 from pathlib import Path
@@ -21,7 +20,7 @@ from nsa import provenance
 from nsa.errors import ResourceError
 from nsa.marginal import grid_scale, perturbed
 from nsa.metrics import summarize
-from nsa.rollout import Rollout, rollout
+from nsa.rollout import Episode, Rollout, run_episode
 from nsa.spec import Benchmark, benchmark_from_dict
 from nsa.systems import System, get_system, system_ref
 
@@ -42,18 +41,17 @@ def run_block(
 ) -> Rollout:
     """Controller `label` of `benchmark` (Benchmark.to_json) on starts [start, stop), on
     the system's own model or on the MJCF `model_file`. With `total_points` (the sweep's
-    size) the block records the samples the whole sweep in one batch would, so that blocks
-    merge into exactly that sweep's records. With `marginal` = k, each start also runs k
-    times moved far below any sensor's resolution (nsa.marginal), and the records say
-    which points' outcomes changed (`marginal`)."""
+    size) the block records the samples the whole sweep in one batch would (its Episode's
+    sampled steps are the sweep's), so that blocks merge into exactly that sweep's
+    records. With `marginal` = k, each start also runs k times moved far below any
+    sensor's resolution (nsa.marginal), and the records say which points' outcomes
+    changed (`marginal`)."""
     bench = benchmark_from_dict(benchmark, f"benchmark {benchmark.get('name')}")
     system = bench.make_system(get_system(system_name), model_file)
     x0 = bench.initial_states(system)[start:stop]
     model_values = bench.model_values(system)
     if model_values is not None:  # the block's own points' values, as its starts
         model_values = model_values.take(np.arange(len(model_values.values))[start:stop])
-    if total_points is not None:
-        record_mb = block_record_mb(system, bench.horizon, len(x0), total_points, record_mb)
     points = start + np.arange(len(x0))  # global indices: they key the sensing noise
     if marginal:  # k copies, each start moved, beside the starts in the same batch
         scale = system.to_internal(grid_scale(bench.grid, system.initial_names))
@@ -63,17 +61,19 @@ def run_block(
             model_values = model_values.take(
                 np.tile(np.arange(len(model_values.values)), marginal + 1)
             )
-        record_mb *= marginal + 1  # the samples of the unchecked block
-    r = rollout(
+    controller = bench.build_controllers()[label]
+    if total_points is None:  # this batch's own samples, each copy adding its budget
+        simulations, budget = len(x0), record_mb * (marginal + 1)
+    else:  # the whole sweep's, whatever the block and its copies: the blocks merge into it
+        simulations, budget = total_points, record_mb
+    episode = Episode.from_benchmark(
+        bench, system, label, simulations=simulations, record_mb=budget
+    )
+    r = run_episode(
         system,
-        bench.build_controllers()[label],
+        controller,
+        episode,
         x0,
-        bench.target_state(system),
-        bench.horizon,
-        bench.tolerances(system),
-        sensing=bench.sensing,
-        limiting=bench.limiting(label),
-        record_mb=record_mb,
         nthread=threads,
         progress=progress,
         desc=f"{system.name}/{label} ({len(points)} points)",
@@ -88,8 +88,6 @@ def run_block(
     out.records["marginal"] = (outcomes[1:] != outcomes[0]).any(axis=0)
     return out
 
-
-RECORD_SAMPLES = 400  # rollout's default record_samples
 
 # What a sweep holds per point and controller (its records, merged, and points.json built
 # from them) and what a process holds before it sweeps: upper bounds of the peak that
@@ -119,22 +117,6 @@ def check_memory(points: int, controllers: int, record_mb: float) -> None:
             f"{need / 1024:,.1f} GB; this machine has {have / 1024:,.1f} GB available: "
             "fewer points (--size, --samples, --axis) or controllers (--controllers)"
         )
-
-
-def block_record_mb(
-    system: System, horizon: float, block: int, total: int, record_mb: float
-) -> float:
-    """The record_mb that makes rollout sample a block of `block` points every `every`
-    steps, `every` being what it picks for all `total` points under `record_mb`: the
-    samples (times, and the time to enter the neighbourhood, read from them) then do not
-    depend on the chunking. Mirrors rollout's rule; the chunking tests catch a drift."""
-    steps = max(1, round(horizon / system.dt))
-    by_count = math.ceil((steps + 1) / RECORD_SAMPLES)
-    every = max(by_count, math.ceil((steps + 1) * total * system.n * 4 / (record_mb * 2**20)))
-    if every == by_count:
-        return math.inf  # the memory term is then 0 and the sample count decides
-    # half a step short of `every`, so that rounding cannot tip rollout's ceil either way
-    return (steps + 1) * block * system.n * 4 / ((every - 0.5) * 2**20)
 
 
 def null_line_distance(system: System, target: np.ndarray, final_state: np.ndarray):

@@ -8,7 +8,7 @@ import pytest
 
 from nsa import bench, marginal
 from nsa.grid import Axis, Grid
-from nsa.rollout import rollout
+from nsa.rollout import run_episode
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.sweep import run_block
 from nsa.systems import get_system
@@ -84,7 +84,7 @@ def test_a_copy_moved_by_nothing_runs_its_start_again_noise_and_all(monkeypatch)
     runs = []
     monkeypatch.setattr(sweep, "perturbed", lambda x0, scale, points, k: x0.copy())
     monkeypatch.setattr(
-        sweep, "rollout", lambda *a, **kw: runs.append(rollout(*a, **kw)) or runs[-1]
+        sweep, "run_episode", lambda *a, **kw: runs.append(run_episode(*a, **kw)) or runs[-1]
     )
     cls = get_system("unicycle")
     b = load_benchmark(benchmark_path(cls, "paper")).with_overrides(size=2, horizon=1.0)

@@ -87,7 +87,8 @@ def reference(tmp_path_factory):
 
 def test_chunking_keeps_the_samples_a_memory_bound_sets(tmp_path):
     # --record-mb so small that the memory bound, not the sample count, thins the records:
-    # each chunk must thin them as the whole sweep does (sweep.block_record_mb).
+    # each chunk must thin them as the whole sweep does (sweep.run_block: its Episode
+    # samples the steps rollout.sampled_steps gives the whole sweep).
     tight = ["--record-mb", "0.001"]
     assert run(tmp_path / "whole", *tight) == 0
     assert run(tmp_path / "chunks", *tight, "--chunk-size", "2") == 0
