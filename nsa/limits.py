@@ -16,8 +16,8 @@ import numpy as np
 
 from nsa.control.linalg import bmv, pinv_mv
 
-# How the runner brings a command into the actuators' ranges (limit_command): scaled
-# keeping its feed-forward, or clipped per actuator.
+# How the runner brings a command into the actuators' ranges (limit_command): scaled down
+# (its feed-forward kept where that fits), or clipped per actuator.
 LIMITING = ("scale", "clip")
 
 

@@ -10,8 +10,9 @@ basin's edge, a discontinuous law at the goal): an outcome that such a perturbat
 cannot be compared across machines, and the CI regression compares the robust ones only
 (tests/test_regression.py).
 
-The directions are keyed by each point's global index in its sweep (nsa.sensing.point_normals),
-so a chunked sweep perturbs every point as the whole sweep does.
+The directions are keyed by each point's global index in its sweep
+(nsa.sensing.point_normals, the sensor noise's generator), so a chunked sweep perturbs
+every point as the whole sweep does.
 """
 
 from __future__ import annotations

@@ -125,10 +125,10 @@ def sampled_steps(
 class Episode:
     """What one run of a controller is, the same for every start: the error driven to
     `target` (the state, internal units) and judged by `tolerance` (one per error
-    measure), the controller seeing through `sensing` and its commands limited by
-    `limiting` (LIMITING: "scale" keeps a command's feed-forward, "clip" clips per
-    actuator; nsa.limits.limit_command), for `steps` physics steps, the states recorded
-    at the steps `sampled` (increasing, ending at `steps`; see sampled_steps)."""
+    measure), the controller seeing through `sensing` and its commands brought into the
+    actuators' ranges by `limiting` (one of LIMITING, see nsa.limits.limit_command), for
+    `steps` physics steps, the states recorded at the steps `sampled` (increasing, ending
+    at `steps`; see sampled_steps)."""
 
     target: np.ndarray
     tolerance: np.ndarray
@@ -207,8 +207,8 @@ def rollout(
     for `horizon` seconds: run_episode of the Episode these arguments give, its states
     recorded at most `record_samples` per simulation and at most `record_mb` megabytes in
     all, whichever is coarser (sampled_steps). Commands beyond the actuators' ranges are
-    scaled down keeping their feed-forward (`limiting="scale"`, see limit_command) or
-    clipped per actuator (`"clip"`). The other arguments are run_episode's."""
+    scaled down (`limiting="scale"`) or clipped per actuator (`"clip"`), as
+    nsa.limits.limit_command says. The other arguments are run_episode's."""
     # checked in the order they always have been; run_episode checks the starts again
     steps = episode_steps(horizon, system.dt)
     if limiting not in LIMITING:
