@@ -16,6 +16,10 @@ import numpy as np
 from nsa.compiled import jit
 from nsa.control.linalg import bmv, pinv_mv
 
+# How the runner brings a command into the actuators' ranges (limit_command): scaled down
+# (its feed-forward kept where that fits), or clipped per actuator.
+LIMITING = ("scale", "clip")
+
 
 @jit
 def _scale_whole(x, lo, hi, out, p) -> bool:
