@@ -18,10 +18,13 @@ from numba.core import event
 
 
 def jit(fn=None, **options):
-    """numba.njit, cached on disk: the decorator of the per-point helpers."""
+    """numba.njit, cached on disk, with numpy's floating-point semantics (a division by zero
+    gives inf or NaN, as in the kernels, instead of raising): the decorator of the
+    per-point helpers."""
+    options = {"cache": True, "error_model": "numpy", **options}
     if fn is None:
-        return lambda f: numba.njit(cache=True, **options)(f)
-    return numba.njit(cache=True, **options)(fn)
+        return lambda f: numba.njit(**options)(f)
+    return numba.njit(**options)(fn)
 
 
 def kernel(signature: str, layout: str):

@@ -80,10 +80,10 @@ def _gram_factor(J):
 
 
 @jit
-def _gram_solve(L, v):
-    """(L L^T)^-1 v for the factor L of `_gram_factor`: two triangular solves."""
-    m = len(v)
-    x = v.copy()
+def _gram_solve(L, x):
+    """x <- (L L^T)^-1 x for the factor L of `_gram_factor`: two triangular solves, in
+    place (an allocation costs more than a small solve)."""
+    m = len(x)
     for i in range(m):
         for k in range(i):
             x[i] -= L[i, k] * x[k]
@@ -92,16 +92,20 @@ def _gram_solve(L, v):
         for k in range(i + 1, m):
             x[i] -= L[k, i] * x[k]
         x[i] /= L[i, i]
-    return x
 
 
 @kernel("void(f8[:, :], f8[:], f8[:])", "(n,m),(n)->(m)")
 def pinv_mv(J, x, u):
     """u = J+ x (m,), the least-squares input of J u = x: (J^T J)^-1 J^T x by Cholesky,
     without forming J+; NaN where J is rank-deficient."""
+    n, m = J.shape
     L, full_rank = _gram_factor(J)
+    for i in range(m):  # J^T x
+        u[i] = 0.0
+        for r in range(n):
+            u[i] += J[r, i] * x[r]
     if full_rank:
-        u[:] = _gram_solve(L, tmatvec(J, x))
+        _gram_solve(L, u)
     else:
         u[:] = np.nan
 
@@ -114,7 +118,8 @@ def left_pinv(J, out):
         out[:] = np.nan
         return
     for r in range(J.shape[0]):
-        out[:, r] = _gram_solve(L, J[r].copy())
+        out[:, r] = J[r]
+        _gram_solve(L, out[:, r])
 
 
 @kernel("void(f8[:, :], f8[:, :])", "(n,m)->(n,n)")
@@ -126,8 +131,10 @@ def range_projector(J, P):
     if not full_rank:
         P[:] = np.nan
         return
+    z = np.empty(J.shape[1])
     for r in range(n):
-        z = _gram_solve(L, J[r].copy())  # column r of J+: (J^T J)^-1 j_r
+        z[:] = J[r]
+        _gram_solve(L, z)  # column r of J+: (J^T J)^-1 j_r
         for c in range(n):
             P[c, r] = inner(J[c], z)
 
@@ -136,12 +143,17 @@ def range_projector(J, P):
 def largest_column(P, p):
     """The longest column of the projector P (n, n), normalised: a unit vector spanning part
     of its range, picked from P alone (no factorisation, so no arbitrary sign)."""
+    n = P.shape[0]
     best, pick = -1.0, 0
-    for c in range(P.shape[1]):
-        size = inner(P[:, c], P[:, c])
+    for c in range(n):
+        size = 0.0
+        for r in range(n):
+            size += P[r, c] * P[r, c]
         if size > best:
             best, pick = size, c
-    p[:] = P[:, pick] / np.sqrt(best)
+    norm = np.sqrt(best)
+    for r in range(n):
+        p[r] = P[r, pick] / norm
 
 
 @kernel("void(f8[:, :], f8[:])", "(n,m)->(n)")
@@ -268,7 +280,9 @@ def cross(a, b, table, out):
     """a x b (n,), (a x b)_k = sum_ij C_ijk a_i b_j with the structure constants `table`
     (`cross_product_table`, or a change of basis of the octonions' in 7-D)."""
     n = len(a)
-    out[:] = 0.0
-    for i in range(n):
-        for j in range(n):
-            out += table[i, j] * (a[i] * b[j])
+    for k in range(n):
+        out[k] = 0.0
+        for i in range(n):
+            for j in range(n):
+                if table[i, j, k] != 0.0:  # 3 of 3 x 3 in 3-D, 3 of 7 x 7 in 7-D
+                    out[k] += table[i, j, k] * (a[i] * b[j])

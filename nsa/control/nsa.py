@@ -210,11 +210,12 @@ def avoidance_term(lam, t, J, orient_band, switch_angle, orientation, omega, tab
     """
     n = len(lam)
     along = inner(t, lam)
-    lam_range = lam - along * t  # P lambda, since I - P = t t^T
+    lam_range = np.empty(n)  # P lambda, since I - P = t t^T
+    for i in range(n):
+        lam_range[i] = lam[i] - along * t[i]
     range_norm = np.sqrt(inner(lam_range, lam_range))
     lam_norm = np.sqrt(inner(lam, lam))
     paired = skew and not np.all(np.abs(omega).sum(axis=0) != 0.0)  # ker Omega
-    P = np.empty((n, n))
     if paired:  # the part of lambda in range(S), and with its null part
         Jp = paired_columns(J, omega)
         v = tmatvec(Jp, lam)
@@ -225,6 +226,7 @@ def avoidance_term(lam, t, J, orient_band, switch_angle, orientation, omega, tab
     else:
         pair_norm, reach = range_norm, lam_norm
     if pair_norm <= np.sin(switch_angle) * reach:  # trapped: the escape
+        P = np.empty((n, n))
         if paired:
             range_projector(Jp, P)  # Q; and q = Q P lambda, unless it is rounding
             q = matvec(P, lam_range)
@@ -245,7 +247,8 @@ def avoidance_term(lam, t, J, orient_band, switch_angle, orientation, omega, tab
     else:
         cross(lam, t, table, d)
         d_norm = range_norm
-    w[:] = lam_norm * (d * (orient / d_norm))
+    for i in range(n):
+        w[i] = lam_norm * (d[i] * (orient / d_norm))
 
 
 @kernel("void(f8[:, :], f8[:], f8[:], f8[:])", "(n,m),(n),(m)->(m)")
@@ -267,12 +270,11 @@ def range_slide(J, lam, grad_W, slide):
 def nsa_rate(e, J, f, K, kK, kN, orient_band, switch_angle, orientation, omega, table, skew, r):
     """r = kK lambda + kN gamma w - f (n,), lambda = K e: the state rate NSA asks J u to
     make. NSA commands J+ r; NSA-QP tracks r through J under the limits."""
-    lam = K * e
-    t = np.empty(len(e))
+    lam, t = K * e, np.empty(len(e))
     null_direction(J, t)
-    w = np.empty(len(e))
-    avoidance_term(lam, t, J, orient_band, switch_angle, orientation, omega, table, skew, w)
-    r[:] = kK * lam + kN * w - f
+    avoidance_term(lam, t, J, orient_band, switch_angle, orientation, omega, table, skew, r)
+    for i in range(len(e)):  # r holds gamma w
+        r[i] = kK * lam[i] + kN * r[i] - f[i]
 
 
 @kernel(
