@@ -239,10 +239,9 @@ def report(system: str, rows: dict, threads: list[int]) -> None:
                 )
             )
             print(f"    whole on {T} thr, {whole:.2f} s: {parts}")
-        skips = s["replay_skips_before_step"]
         print(
             f"    replay's end states differ from the closed loop's by at most "
-            f"{row['mismatch']:.1e}" + (" (replayed without the system's before_step)" * skips)
+            f"{row['mismatch']:.1e}"
         )
 
 

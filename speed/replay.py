@@ -14,11 +14,10 @@ of its replay:
            system.set_state, T threads) stepping the closed loop's own recorded commands:
            per step `batch.ctrl[:] = recorded[k]`, then `batch.step(ids=..., stage=the
            system's observe stage)` on the simulations the closed loop stepped at that
-           step, nothing else in Python; the stepping alone is timed (Batch construction,
-           reset and placing are not). Its physics floor. A system with a `before_step`
-           (the underwater vehicles: hydrodynamic forces, slides turned to the heading, in
-           Python) is replayed without it: MuJoCo's part of the cost, on another
-           trajectory (`mismatch` then shows how far the end states move).
+           step, and the system's `before_step` (what changes the medium with the state:
+           the underwater vehicles' hydrodynamic forces, in Python, are physics the job
+           runs), nothing else in Python; the stepping alone is timed (Batch
+           construction, reset and placing are not). Its physics floor.
 
 An empty line or the end of stdin ends it.
 """
@@ -37,8 +36,12 @@ import numpy as np
 
 from nsa.bench import parser
 from nsa.cli import configure
-from nsa.rollout import default_lanes, rollout
-from nsa.systems import System
+from nsa.rollout import rollout
+
+try:
+    from nsa.lanes import default_lanes
+except ImportError:  # a source tree from before lanes had their module (--tree)
+    from nsa.rollout import default_lanes
 
 
 @dataclass
@@ -130,6 +133,7 @@ def replay(system, bench, tape: Tape, nthread: int) -> tuple[float, float]:
     start = time.perf_counter()
     for u, ids in zip(tape.commands, tape.ids):
         ctrl[:] = u
+        system.before_step(batch)
         try:
             batch.step(ids=ids, stage=stage)
         except mujoco.batch.SimulationError:  # the closed loop's failures, again
@@ -168,7 +172,6 @@ def main() -> None:
         "points": len(bench.initial_states(system)),
         "steps": max(1, round(bench.horizon / system.dt)),
         "replayed_steps": {label: len(t.ids) for label, t in tapes.items()},
-        "replay_skips_before_step": type(system).before_step is not System.before_step,
     }
     print(json.dumps(setup), file=out, flush=True)
     serve(system, bench, args, tapes, out)

@@ -174,7 +174,7 @@ def test_the_whole_job_script_times_the_job_against_its_replay(tmp_path):
     assert set(row) == JOB_ROW_KEYS
     assert row["setup"]["points"] == 4 and row["setup"]["steps"] == 10
     assert row["setup"]["replayed_steps"] == {"ikc": 10, "nsa": 10}
-    assert row["mismatch"] == 0.0 and not row["setup"]["replay_skips_before_step"]
+    assert row["mismatch"] == 0.0
     assert set(row["rounds"]) == set(row["times"]) == JOB_VARIANTS
     assert set(row["ratios"]) == JOB_RATIOS
     assert set(row["breakdown"]) == {"1", "2"}
