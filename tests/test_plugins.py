@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,16 +46,17 @@ class NotAController:
 """
 
 
-def doc_example() -> str:
+def doc_example(name: str = "my_controllers.py") -> str:
     text = DOC.read_text()
     return re.search(
-        r"<!-- example: my_controllers.py.*?-->\n```python\n(.*?)```", text, re.S
+        rf"<!-- example: {re.escape(name)}.*?-->\n```python\n(.*?)```", text, re.S
     ).group(1)
 
 
 @pytest.fixture
 def plugins(tmp_path):
     (tmp_path / "my_controllers.py").write_text(doc_example())
+    (tmp_path / "my_kernels.py").write_text(doc_example("my_kernels.py"))
     (tmp_path / "bad_controllers.py").write_text(BAD)
     return tmp_path
 
@@ -91,6 +93,27 @@ def bench(folder, *args):
 
 def summary(folder):
     return json.loads((folder / "out" / "summary.json").read_text())["controllers"]
+
+
+def test_the_documented_per_point_law_is_the_batched_one_and_runs(plugins):
+    """The compiled per-point example (docs/controllers.md) gives the numpy example's
+    commands, batched and for one point, and runs through the CLI."""
+    sys.path.insert(0, str(plugins))
+    try:
+        from my_controllers import DampedIK
+        from my_kernels import CompiledDampedIK, damped_ik
+    finally:
+        sys.path.remove(str(plugins))
+    rng = np.random.default_rng(3)
+    e, J, f = rng.normal(size=(50, 3)), rng.normal(size=(50, 3, 2)), rng.normal(size=(50, 3))
+    gains = dict(K=(1.0, 2.0, 0.5), kK=0.35, mu=0.1)
+    u = CompiledDampedIK(**gains).command(e, J, f)
+    np.testing.assert_allclose(u, DampedIK(**gains).command(e, J, f), rtol=1e-10, atol=1e-12)
+    one = damped_ik(e[0], J[0], f[0], np.asarray(gains["K"]), gains["kK"], gains["mu"])
+    np.testing.assert_array_equal(one, u[0])
+    proc = bench(plugins, "--controller", "my_kernels:CompiledDampedIK", "--gain", "K=1,1,1")
+    assert proc.returncode == 0, proc.stderr
+    assert set(summary(plugins)) == {"ikc", "compiled_damped_ik"}
 
 
 def test_the_documented_example_runs_beside_the_benchmarks_controllers(plugins):
