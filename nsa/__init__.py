@@ -1,6 +1,6 @@
 """nsa: a MuJoCo benchmark suite for null-space-avoidance control of underactuated robots.
 
-Importing the package imports no MuJoCo: `nsa.control` is pure numpy. The modules that
+Importing the package imports no MuJoCo: `nsa.control` is numpy and numba. The modules that
 simulate import MuJoCo through `nsa.gl.import_mujoco`, so that a MUJOCO_GL that cannot load
 never stops a sweep, which needs no OpenGL.
 """

@@ -16,8 +16,8 @@ tree, on each --threads T:
   replay    each closed loop's Batch set up again (one Batch on T threads, where the
             job may run lanes) stepping the closed loop's own recorded commands on the
             simulations it stepped, nothing else in Python (speed/replay.py): the physics
-            floor; summed over the controllers. The underwater vehicles' hydrodynamics,
-            Python in their before_step, is left out: MuJoCo's part of the physics alone
+            floor; summed over the controllers. The system's before_step runs too (the
+            underwater vehicles' hydrodynamics, in Python, is physics the job runs)
   imports   `python -c "import nsa.bench"`: the process's start and imports (MuJoCo,
             matplotlib and nsa itself; nsa.bench imports them all)
 and the ratios whole / replay, rollout / replay and, with several --threads, the whole

@@ -1,5 +1,5 @@
 """The controllers, by name; a controller outside the package by its import path.
-Pure numpy: no MuJoCo here."""
+No MuJoCo here: the laws are numpy and compiled per-point kernels (nsa.compiled)."""
 
 from __future__ import annotations
 
