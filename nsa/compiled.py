@@ -28,12 +28,36 @@ def jit(fn=None, **options):
 
 
 def kernel(signature: str, layout: str):
-    """The decorator of a per-point function that numpy callers run batched: a generalized
-    ufunc of one float64 signature and `layout` (numpy's core-dimension notation), built when
-    its module is imported (from the cache but for the first run). The one definition serves
-    one point (arrays of its core shapes), a batch (leading axes broadcast, as numpy's own
-    functions do) and other compiled code, which passes the outputs as arguments."""
-    return numba.guvectorize([signature], layout, nopython=True, cache=True)
+    """The decorator of a per-point function whose outputs are its last arguments, written
+    in place: it becomes that function compiled (`jit`), which other compiled code calls,
+    and gains `.batch`, the same function as a generalized ufunc of one float64
+    `signature` and `layout` (numpy's core-dimension notation), which runs it over stacks
+    of points (leading axes broadcast, as numpy's own functions do) and returns the
+    outputs. `.batch` is built at its first call, from the cache but for the first run, so a
+    process loads only the kernels it runs batched."""
+
+    def decorate(fn):
+        point = jit(fn)
+        point.batch = _Batched(fn, signature, layout)
+        return point
+
+    return decorate
+
+
+class _Batched:
+    """A per-point function's generalized ufunc, built when first called."""
+
+    def __init__(self, fn, signature: str, layout: str):
+        self.fn, self.signature, self.layout = fn, signature, layout
+        self.ufunc = None
+        self.__doc__ = fn.__doc__
+
+    def __call__(self, *args, **kwargs):
+        if self.ufunc is None:
+            self.ufunc = numba.guvectorize(
+                [self.signature], self.layout, nopython=True, cache=True
+            )(self.fn)
+        return self.ufunc(*args, **kwargs)
 
 
 class CompileNotice(event.Listener):

@@ -182,7 +182,7 @@ def limit_command(
     if not out.any():
         return command
     # -J+ f is zero where f is: c alone is then the same held part, without the solve
-    held = bmv(G, pinv_mv(J, -f)) + c if f.any() else c
+    held = bmv(G, pinv_mv.batch(J, -f)) + c if f.any() else c
     return limit_with_drift(command, held, ctrlrange)[0]
 
 

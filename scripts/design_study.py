@@ -39,8 +39,8 @@ class Variant(NSA):
     gamma: str = "norm"
 
     def command(self, e, J, f, limits=None):
-        lam, J_pinv = self.lam(e), left_pinv(J)
-        t = null_direction(J)
+        lam, J_pinv = self.lam(e), left_pinv.batch(J)
+        t = null_direction.batch(J)
         if self.t_rule == "fixed":
             t = t * np.sign(np.einsum("bi,bi->b", t, np.cross(J[:, :, 0], J[:, :, 1])))[:, None]
             c = np.cross(lam, t)
@@ -50,7 +50,10 @@ class Variant(NSA):
                 / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), 1e-300)
             )
         else:
-            term = avoidance_term(lam, t, J, self.orient_band, self.switch_angle)
+            omega, table, skew = self.forms(*J.shape[-2:])
+            term = avoidance_term.batch(
+                lam, t, J, self.orient_band, self.switch_angle, 1.0, omega, table, skew
+            )
             if self.t_rule == "opposite":
                 term = -term
         if self.gamma == "constant":

@@ -38,14 +38,14 @@ def curvature(x: np.ndarray, h: float = 1e-5):
     """J, t and C_ij = t^T [g_i, g_j], [g_a, g_b] = Dg_b g_a - Dg_a g_b."""
     J = jacobian(x)
     dJ = np.stack([(jacobian(x + h * e) - jacobian(x - h * e)) / (2 * h) for e in np.eye(7)], 1)
-    t = null_direction(J[None])[0]
+    t = null_direction.batch(J[None])[0]
     bracket = np.einsum("kja,jb->kab", dJ, J) - np.einsum("kjb,ja->kab", dJ, J)
     return J, t, np.einsum("k,kab->ab", t, bracket).T  # C[a, b] = t^T [g_a, g_b]
 
 
 def q_matrix(J, t, C, table) -> np.ndarray:
     """q(v) = v^T Q v over an orthonormal basis of range(J)."""
-    Jp = left_pinv(J[None])[0]
+    Jp = left_pinv.batch(J[None])[0]
     U = np.linalg.svd(J @ Jp)[0][:, :6]
     L = np.einsum("i,ijk->kj", t, table)  # L v = t x v
     Q = (Jp @ U).T @ C @ (Jp @ U) @ (U.T @ L @ U)

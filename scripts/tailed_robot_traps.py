@@ -26,7 +26,7 @@ for label, controller in bench.build_controllers().items():
         if k == steps:
             o = robot.observe(batch)
             lam = np.asarray(controller.K) * robot.error(np.zeros(3), o.x)
-            t = null_direction(o.J)
+            t = null_direction.batch(o.J)
             end["cos"] = np.abs(np.einsum("bi,bi->b", t, lam)) / np.linalg.norm(lam, axis=1)
             q = batch.qpos[:, robot.stops.qpos]
             lo, hi = robot.stops.range.T

@@ -39,14 +39,14 @@ TOL = BENCH.tolerances(UNICYCLE)
 
 def cross(a, b, table=None):
     """a x b with the cross product's own table (default: the one of their dimension)."""
-    return cross_with(a, b, cross_product_table(a.shape[-1]) if table is None else table)
+    return cross_with.batch(a, b, cross_product_table(a.shape[-1]) if table is None else table)
 
 
 def cross_term(lam, t, J, orient_band, switch_angle):
     """NSA's avoidance term in its cross-product form, t oriented towards lambda."""
     n, m = J.shape[-2:]
     zeros = np.zeros((m, m))
-    return avoidance_term(
+    return avoidance_term.batch(
         lam, t, J, orient_band, switch_angle, 1.0, zeros, cross_product_table(n), False
     )
 
@@ -82,14 +82,16 @@ def random_case(request):
 
 def term_of(nsa, lam, J, t=None):
     """NSA's avoidance term for lambda and J, in nsa's own form."""
-    t = null_direction(J) if t is None else t
+    t = null_direction.batch(J) if t is None else t
     omega, table, skew = nsa.forms(*J.shape[-2:])
-    return avoidance_term(lam, t, J, nsa.orient_band, nsa.switch_angle, 1.0, omega, table, skew)
+    return avoidance_term.batch(
+        lam, t, J, nsa.orient_band, nsa.switch_angle, 1.0, omega, table, skew
+    )
 
 
 def test_null_direction_is_last_left_singular_vector(random_case):
     J, _, _ = random_case
-    t = null_direction(J)
+    t = null_direction.batch(J)
     U = np.linalg.svd(J)[0]
     np.testing.assert_allclose(np.abs(np.einsum("bi,bi->b", t, U[:, :, -1])), 1.0, atol=1e-9)
 
@@ -101,7 +103,7 @@ def test_null_direction_along_an_axis_is_that_axis(n):
     J = RNG.normal(size=(B, n, n - 1))
     k = RNG.integers(n, size=B)
     J[np.arange(B), k] = 0.0
-    t = null_direction(J)
+    t = null_direction.batch(J)
     np.testing.assert_allclose(np.abs(t), np.eye(n)[k], atol=1e-12)
 
 
@@ -110,14 +112,14 @@ def test_det_with_is_the_determinant(n):
     """det [J | t], J (n, n - 1) and t (n,), is numpy's determinant of the stacked matrix."""
     J, t = RNG.normal(size=(B, n, n - 1)), RNG.normal(size=(B, n))
     det = np.linalg.det(np.concatenate([J, t[:, :, None]], axis=2))
-    np.testing.assert_allclose(det_with(J, t), det, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(det_with.batch(J, t), det, rtol=1e-9, atol=1e-9)
 
 
 def test_solve_is_the_inverse_and_nan_where_singular():
     A = RNG.normal(size=(B, 3, 3)) * np.exp(RNG.normal(size=(B, 1, 1)))
     A[3] = np.outer([1.0, 2.0, 3.0], [0.5, -1.0, 2.0])  # rank one
     A[5, 2] = A[5, 0] - 2 * A[5, 1]  # rank two
-    out = solve(A, np.broadcast_to(np.eye(3), A.shape))
+    out = solve.batch(A, np.broadcast_to(np.eye(3), A.shape))
     singular = np.zeros(B, dtype=bool)
     singular[[3, 5]] = True
     assert np.isnan(out[singular]).all() and np.isfinite(out[~singular]).all()
@@ -127,10 +129,10 @@ def test_solve_is_the_inverse_and_nan_where_singular():
 def test_left_pinv_is_the_pseudoinverse(random_case):
     """Not any left inverse: the Moore-Penrose one, (J^T J)^-1 J^T."""
     J, _, _ = random_case
-    np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-9)
+    np.testing.assert_allclose(left_pinv.batch(J), np.linalg.pinv(J), atol=1e-9)
     for n, m in ((5, 2), (4, 3), (6, 3)):  # other shapes
         J = RNG.normal(size=(B, n, m))
-        np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-8)
+        np.testing.assert_allclose(left_pinv.batch(J), np.linalg.pinv(J), atol=1e-8)
 
 
 @pytest.mark.parametrize("lead", [(), (2, 3)])
@@ -138,11 +140,11 @@ def test_left_pinv_is_the_pseudoinverse(random_case):
 def test_pseudoinverse_and_null_line_take_any_leading_axes(lead, n, m):
     """One J (n, m) or a stack of any shape."""
     J, x = RNG.normal(size=(*lead, n, m)), RNG.normal(size=(*lead, n))
-    np.testing.assert_allclose(left_pinv(J), np.linalg.pinv(J), atol=1e-9)
+    np.testing.assert_allclose(left_pinv.batch(J), np.linalg.pinv(J), atol=1e-9)
     np.testing.assert_allclose(
-        pinv_mv(J, x), np.einsum("...ij,...j->...i", np.linalg.pinv(J), x), atol=1e-9
+        pinv_mv.batch(J, x), np.einsum("...ij,...j->...i", np.linalg.pinv(J), x), atol=1e-9
     )
-    t = null_direction(J)
+    t = null_direction.batch(J)
     assert t.shape == (*lead, n)
     np.testing.assert_allclose(np.einsum("...ij,...i->...j", J, t), 0.0, atol=1e-9)
 
@@ -150,10 +152,10 @@ def test_pseudoinverse_and_null_line_take_any_leading_axes(lead, n, m):
 def test_pinv_mv_applies_the_pseudoinverse(random_case):
     """J+ x without forming J+ is J+ x, in every dimension."""
     J, e, _ = random_case
-    np.testing.assert_allclose(pinv_mv(J, e), bmv(np.linalg.pinv(J), e), atol=1e-9)
+    np.testing.assert_allclose(pinv_mv.batch(J, e), bmv(np.linalg.pinv(J), e), atol=1e-9)
     for n, m in ((3, 2), (5, 2), (4, 3), (6, 3)):
         J, x = RNG.normal(size=(B, n, m)), RNG.normal(size=(B, n))
-        np.testing.assert_allclose(pinv_mv(J, x), bmv(np.linalg.pinv(J), x), atol=1e-8)
+        np.testing.assert_allclose(pinv_mv.batch(J, x), bmv(np.linalg.pinv(J), x), atol=1e-8)
 
 
 @pytest.mark.parametrize("n, m", [(3, 2), (4, 3), (7, 6)])
@@ -161,22 +163,24 @@ def test_a_rank_deficient_J_gives_nan_for_its_own_point_only(n, m):
     J, x = RNG.normal(size=(6, n, m)), RNG.normal(size=(6, n))
     J[2, :, 1] = 0.0  # rank m - 1: J^T J is singular
     J[4, :, 0] = J[4, :, 1] + 1e-3 * RNG.normal(size=n)  # nearly dependent, full rank
-    for out in (left_pinv(J), pinv_mv(J, x)):
+    for out in (left_pinv.batch(J), pinv_mv.batch(J, x)):
         assert np.isnan(out[2]).all()
         keep = [0, 1, 3, 4, 5]
         assert np.isfinite(out[keep]).all()
-    np.testing.assert_allclose(left_pinv(J)[4], np.linalg.pinv(J[4]), rtol=1e-6)
+    np.testing.assert_allclose(left_pinv.batch(J)[4], np.linalg.pinv(J[4]), rtol=1e-6)
 
 
 def test_left_pinv_is_a_left_inverse(random_case):
     J, _, _ = random_case
     m = J.shape[-1]
-    np.testing.assert_allclose(left_pinv(J) @ J, np.broadcast_to(np.eye(m), (B, m, m)), atol=1e-9)
+    np.testing.assert_allclose(
+        left_pinv.batch(J) @ J, np.broadcast_to(np.eye(m), (B, m, m)), atol=1e-9
+    )
 
 
 def test_nsa_term_in_range_of_J_and_orthogonal_to_lambda(random_case):
     J, e, nsa = random_case
-    lam, J_pinv = nsa.lam(e), left_pinv(J)
+    lam, J_pinv = nsa.lam(e), left_pinv.batch(J)
     term = term_of(nsa, lam, J)
     assert np.abs(term).max() > 0.1  # the property below is not met by a zero term
     np.testing.assert_allclose(bmv(J @ J_pinv, term), term, atol=1e-9)  # J J+ w = w
@@ -190,7 +194,7 @@ def test_lyapunov_derivative_unchanged_by_nsa(random_case):
     lam = nsa.lam(e)
     f = np.zeros_like(e)
     vdot = {c.name: -np.einsum("bi,bi->b", lam, bmv(J, c.command(e, J, f))) for c in (ikc, nsa)}
-    expected = -nsa.kK * np.einsum("bi,bi->b", lam, bmv(J @ left_pinv(J), lam))
+    expected = -nsa.kK * np.einsum("bi,bi->b", lam, bmv(J @ left_pinv.batch(J), lam))
     np.testing.assert_allclose(vdot["nsa"], expected, atol=1e-9)
     np.testing.assert_allclose(vdot["ikc"], expected, atol=1e-9)
     assert (vdot["nsa"] <= 1e-12).all()
@@ -206,7 +210,7 @@ def test_drift_in_range_is_cancelled(random_case):
 def test_sign_of_t_does_not_change_the_command(random_case):
     J, e, nsa = random_case
     lam = nsa.lam(e)
-    t = null_direction(J)
+    t = null_direction.batch(J)
     flip = RNG.choice([-1.0, 1.0], size=(B, 1))
     a, b = term_of(nsa, lam, J, t), term_of(nsa, lam, J, flip * t)
     assert np.abs(a).max() > 0.1
@@ -237,8 +241,8 @@ def test_escape_switch_is_lyapunov_neutral_inside_the_cone():
     """Anywhere inside the widest escape cone, |P lambda| <= sin(a) |lambda|, and not only
     at lambda || t, the NSA term does no work on V: Vdot is IKC's -kK |P lambda|^2."""
     J = RNG.normal(size=(B, 3, 2))
-    J_pinv = left_pinv(J)
-    t = null_direction(J)
+    J_pinv = left_pinv.batch(J)
+    t = null_direction.batch(J)
     P = J @ J_pinv
     a = MAX_SWITCH_ANGLE
     inside = bmv(P, RNG.normal(size=(B, 3)))  # a direction in range(J), of random length
@@ -262,8 +266,8 @@ def test_drift_outside_range_gives_the_stated_lyapunov_derivative(random_case):
     (t^T f) for IKC and NSA alike: the docstrings' and docs/method.md's formula."""
     J, e, nsa = random_case
     f = RNG.normal(size=e.shape)
-    J_pinv = left_pinv(J)
-    t, lam = null_direction(J), nsa.lam(e)
+    J_pinv = left_pinv.batch(J)
+    t, lam = null_direction.batch(J), nsa.lam(e)
     expected = -nsa.kK * np.linalg.norm(bmv(J @ J_pinv, lam), axis=1) ** 2 - bdot(t, lam) * bdot(
         t, f
     )
@@ -277,7 +281,7 @@ def test_gamma_law_is_pinned():
     """gamma w = |lambda| sat(t^T lambda / (delta |lambda|)) (lambda x t) / |lambda x t|,
     written out independently of the implementation: a sign-only or constant gamma fails."""
     J = RNG.normal(size=(B, 3, 2))
-    t = null_direction(J)
+    t = null_direction.batch(J)
     lam = RNG.normal(size=(B, 3)) * RNG.uniform(0.01, 5.0, size=(B, 1))
     delta = 0.1
     norm = np.linalg.norm(lam, axis=1, keepdims=True)
@@ -316,8 +320,8 @@ def test_orientation_towards_lambda_is_what_converges():
     nsa = NSA(K=(1, 1, 1), kK=0.5, kN=3.0)
 
     def opposite(e, J, f):
-        lam, J_pinv = nsa.lam(e), left_pinv(J)
-        term = cross_term(lam, null_direction(J), J, nsa.orient_band, nsa.switch_angle)
+        lam, J_pinv = nsa.lam(e), left_pinv.batch(J)
+        term = cross_term(lam, null_direction.batch(J), J, nsa.orient_band, nsa.switch_angle)
         return bmv(J_pinv, nsa.kK * lam - nsa.kN * term - f)
 
     assert converged_from(nsa.command, x0) == 1.0
@@ -415,8 +419,8 @@ def test_nsa_needs_a_one_dimensional_null_space():
 def test_skew_matrix_identities(n):
     """S = J Omega J^T is skew, J J+ S = S, S t = 0, lambda^T S lambda = 0 (eqs 3-9)."""
     J = RNG.normal(size=(B, n, n - 1))
-    J_pinv = left_pinv(J)
-    t = null_direction(J)
+    J_pinv = left_pinv.batch(J)
+    t = null_direction.batch(J)
     omega = NSA(K=(1.0,) * n, form="skew").skew_form(n, n - 1)
     S = J @ omega @ np.swapaxes(J, 1, 2)
     lam = RNG.normal(size=(B, n))
@@ -425,16 +429,16 @@ def test_skew_matrix_identities(n):
     np.testing.assert_allclose(J @ J_pinv @ S, S, atol=1e-9)
     np.testing.assert_allclose(bmv(S, t), 0.0, atol=1e-9)
     np.testing.assert_allclose(bdot(lam, bmv(S, lam)), 0.0, atol=1e-9)
-    d = skew_direction(lam, t, J, omega)
+    d = skew_direction.batch(lam, t, J, omega)
     np.testing.assert_allclose(np.abs(d), np.abs(bmv(S, lam)), atol=1e-12)
 
 
 def test_skew_form_is_the_cross_product_in_3d():
     """s S lambda / |S lambda| = (lambda x t) / |lambda x t| exactly, and so the terms."""
     J = RNG.normal(size=(B, 3, 2))
-    t = null_direction(J) * RNG.choice([-1.0, 1.0], size=(B, 1))
+    t = null_direction.batch(J) * RNG.choice([-1.0, 1.0], size=(B, 1))
     lam = RNG.normal(size=(B, 3)) * RNG.uniform(0.01, 3.0, size=(B, 1))
-    d = skew_direction(lam, t, J, skew_input_form(((0, 1),), 2))
+    d = skew_direction.batch(lam, t, J, skew_input_form(((0, 1),), 2))
     lxt = np.cross(lam, t)
     np.testing.assert_allclose(
         d / np.linalg.norm(d, axis=1, keepdims=True),
@@ -454,10 +458,10 @@ def test_skew_form_is_the_cross_product_in_3d():
 def test_skew_direction_nonzero_off_the_trap_for_even_m(n):
     """For even m Omega is invertible: S lambda = 0 only where P lambda = 0."""
     J = RNG.normal(size=(B, n, n - 1))
-    t = null_direction(J)
+    t = null_direction.batch(J)
     lam = RNG.normal(size=(B, n))
     lam_range = lam - bdot(lam, t)[:, None] * t
-    d = skew_direction(lam, t, J, NSA(K=(1.0,) * n, form="skew").skew_form(n, n - 1))
+    d = skew_direction.batch(lam, t, J, NSA(K=(1.0,) * n, form="skew").skew_form(n, n - 1))
     ratio = np.linalg.norm(d, axis=1) / np.linalg.norm(lam_range, axis=1)
     # |S lambda| >= sigma_min(J)^2 |P lambda| for an orthogonal Omega
     sigma = np.linalg.svd(J, compute_uv=False)[:, -1]
@@ -471,8 +475,8 @@ def test_skew_where_j_lambda_in_ker_omega():
     Without one, the term is zero. Either way Vdot = -kK |P lambda|^2 < 0, IKC's."""
     n = 4
     J = RNG.normal(size=(B, n, 3))
-    J_pinv = left_pinv(J)
-    t = null_direction(J)
+    J_pinv = left_pinv.batch(J)
+    t = null_direction.batch(J)
     nsa = NSA(K=(1.0,) * n, kK=0.7, kN=3.0, form="skew", skew_pairs=[[0, 2]])
     omega = nsa.skew_form(n, 3)
     # J^T lambda = c e_1 (input 1, the unpaired one): lambda = a t + J (J^T J)^-1 c e_1
@@ -480,11 +484,11 @@ def test_skew_where_j_lambda_in_ker_omega():
     a = RNG.uniform(0.5, 2.0, size=(B, 1)) * RNG.choice([-1.0, 1.0], size=(B, 1))
     unpaired = bmv(np.swapaxes(J_pinv, 1, 2), c)
     for lam, null in ((a * t + unpaired, True), (unpaired, False)):
-        np.testing.assert_allclose(skew_direction(lam, t, J, omega), 0.0, atol=1e-9)
+        np.testing.assert_allclose(skew_direction.batch(lam, t, J, omega), 0.0, atol=1e-9)
         term = term_of(nsa, lam, J)
         if null:
             np.testing.assert_allclose(np.linalg.norm(term, axis=1), np.abs(a[:, 0]), rtol=1e-9)
-            np.testing.assert_allclose(bmv(paired_projector(J, omega), term), term, atol=1e-9)
+            np.testing.assert_allclose(bmv(paired_projector.batch(J, omega), term), term, atol=1e-9)
             np.testing.assert_allclose(bdot(lam, term), 0.0, atol=1e-9)
         else:
             np.testing.assert_allclose(term, 0.0, atol=1e-12)
@@ -499,13 +503,13 @@ def test_skew_escape_acts_through_the_paired_inputs(n):
     """At lambda || t the escape direction lies in range(S) (the paired inputs' columns),
     in range(J), orthogonal to lambda: the skew term can act once lambda has left."""
     J = RNG.normal(size=(50, n, n - 1))
-    t = null_direction(J)
+    t = null_direction.batch(J)
     nsa = NSA(K=(1.0,) * n, form="skew", skew_pairs=[[0, 2]])
     omega = nsa.skew_form(n, n - 1)
     lam = t * RNG.uniform(0.5, 2.0, size=(50, 1))
     term = term_of(nsa, lam, J)
     np.testing.assert_allclose(np.linalg.norm(term, axis=1), np.linalg.norm(lam, axis=1))
-    np.testing.assert_allclose(bmv(paired_projector(J, omega), term), term, atol=1e-9)
+    np.testing.assert_allclose(bmv(paired_projector.batch(J, omega), term), term, atol=1e-9)
     np.testing.assert_allclose(bdot(lam, term), 0.0, atol=1e-9)
 
 
@@ -573,11 +577,11 @@ def test_range_slide_does_no_work_on_v_and_lowers_the_barrier(n):
     J = RNG.normal(size=(B, n, m))
     lam = RNG.normal(size=(B, n))
     grad = RNG.normal(size=(B, m)) * RNG.uniform(0.0, 3.0, size=(B, 1))
-    slide = range_slide(J, lam, grad)
+    slide = range_slide.batch(J, lam, grad)
     assert np.abs(slide).max() > 0.1
     np.testing.assert_allclose(bdot(lam, bmv(J, slide)), 0.0, atol=1e-9)
     assert (bdot(grad, slide) <= 1e-12).all()
-    np.testing.assert_allclose(range_slide(J, lam, np.zeros_like(grad)), 0.0)
+    np.testing.assert_allclose(range_slide.batch(J, lam, np.zeros_like(grad)), 0.0)
 
 
 def test_nsa_adds_the_range_slide_only_with_a_range_gain_and_a_barrier():
@@ -594,7 +598,7 @@ def test_nsa_adds_the_range_slide_only_with_a_range_gain_and_a_barrier():
     np.testing.assert_array_equal(plain.command(e, J, f, with_grad), plain.command(e, J, f))
     np.testing.assert_allclose(
         ranged.command(e, J, f, with_grad),
-        plain.command(e, J, f) + range_slide(J, plain.lam(e), 0.5 * grad),
+        plain.command(e, J, f) + range_slide.batch(J, plain.lam(e), 0.5 * grad),
         atol=1e-12,
     )
     with pytest.raises(ValueError, match="range_gain"):

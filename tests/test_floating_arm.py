@@ -107,7 +107,7 @@ def test_the_null_direction_is_the_base_yaw_coupled_to_the_arm(arm):
     x0 = np.zeros((1, 7))
     x0[0, 4:] = np.deg2rad([30.0, -60.0, 30.0])
     obs = arm.observe(placed(arm, x0))
-    t = null_direction(obs.J)[0]
+    t = null_direction.batch(obs.J)[0]
     np.testing.assert_allclose(t @ obs.J[0], 0.0, atol=1e-12)
     base, joints = t[:3], t[3:]
     assert abs(base[2]) > 10 * max(abs(base[0]), abs(base[1])), t

@@ -109,7 +109,7 @@ def test_the_documented_per_point_law_is_the_batched_one_and_runs(plugins):
     gains = dict(K=(1.0, 2.0, 0.5), kK=0.35, mu=0.1)
     u = CompiledDampedIK(**gains).command(e, J, f)
     np.testing.assert_allclose(u, DampedIK(**gains).command(e, J, f), rtol=1e-10, atol=1e-12)
-    one = damped_ik(e[0], J[0], f[0], np.asarray(gains["K"]), gains["kK"], gains["mu"])
+    one = damped_ik.batch(e[0], J[0], f[0], np.asarray(gains["K"]), gains["kK"], gains["mu"])
     np.testing.assert_array_equal(one, u[0])
     proc = bench(plugins, "--controller", "my_kernels:CompiledDampedIK", "--gain", "K=1,1,1")
     assert proc.returncode == 0, proc.stderr

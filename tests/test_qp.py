@@ -39,7 +39,9 @@ def test_on_the_null_line_without_binding_limits_it_is_nsa():
     would be a halfspace through 0 that cuts NSA's escape at random (half of these points
     moved); the row is zero there, and NSA-QP is NSA."""
     J, _, lim = random_case(1e6)
-    e = (2.0 * null_direction(J) + 1e-16 * RNG.normal(size=(B, 3))) / GAINS["K"]  # lambda = K e
+    e = (2.0 * null_direction.batch(J) + 1e-16 * RNG.normal(size=(B, 3))) / GAINS[
+        "K"
+    ]  # lambda = K e
     f = np.zeros_like(e)
     u, events = NSAQP(**GAINS).command(e, J, f, lim)
     np.testing.assert_allclose(u, NSA(**GAINS).command(e, J, f), rtol=1e-8, atol=1e-10)
@@ -65,7 +67,7 @@ def test_the_batched_solution_is_clarabels():
     qp = NSAQP(**GAINS)
     u, events = qp.command(e, J, f, lim)
     lam, r = qp.target_rate(e, J, f)
-    J_pinv = left_pinv(J)
+    J_pinv = left_pinv.batch(J)
     A, b = limit_rows(lim)
     for i in np.flatnonzero(~events["qp_fallback"])[:25]:
         # min |J u - r|^2 + eps s |u - u*|^2, written out without the implementation's H, g

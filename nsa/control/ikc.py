@@ -31,4 +31,4 @@ class IKC(Controller):
     name = "ikc"
 
     def command(self, e, J, f, limits=None):
-        return ikc_command(e, J, f, np.asarray(self.K), self.kK)
+        return ikc_command.batch(e, J, f, np.asarray(self.K), self.kK)

@@ -42,4 +42,4 @@ class JacobianTranspose(BaseController):
             raise ValueError(f"{self.name}: k must be positive and finite, got {self.params()}")
 
     def command(self, e, J, f, limits=None):
-        return jacobian_transpose_command(e, J, f, self.k)
+        return jacobian_transpose_command.batch(e, J, f, self.k)

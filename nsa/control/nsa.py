@@ -415,7 +415,7 @@ class NSA(Controller):
 
     def target_rate(self, e, J, f):
         """lambda and r = kK lambda + kN gamma w - f (`nsa_rate`)."""
-        return self.lam(e), nsa_rate(e, J, f, *self.rate_gains(), *self.forms(*J.shape[-2:]))
+        return self.lam(e), nsa_rate.batch(e, J, f, *self.rate_gains(), *self.forms(*J.shape[-2:]))
 
     def command(self, e, J, f, limits=None):
         """NSA's input J+ r, plus, with `range_gain` and a system whose inputs move joints
@@ -423,7 +423,7 @@ class NSA(Controller):
         n, m = J.shape[-2:]
         grad = None if limits is None else limits.range_gradient
         K, kK, kN, band, switch, orientation = self.rate_gains()
-        return nsa_command(
+        return nsa_command.batch(
             e,
             J,
             f,

@@ -142,7 +142,7 @@ class Aicardi(PolarLaw):
             raise ValueError(f"{self.name}: k_v, k_a and h must be positive, got {self.params()}")
 
     def polar_command(self, e, J, f):
-        return aicardi_command(e, J, f, self.k_v, self.k_a, self.h, self.resolution)
+        return aicardi_command.batch(e, J, f, self.k_v, self.k_a, self.h, self.resolution)
 
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8, f8, f8, f8, f8[:])", "(n),(n,m),(n),(),(),(),()->(m)")
@@ -194,7 +194,7 @@ class Astolfi(PolarLaw):
             )
 
     def polar_command(self, e, J, f):
-        return astolfi_command(
+        return astolfi_command.batch(
             e, J, f, self.k_rho, self.k_alpha, self.k_beta, self.reverse, self.resolution
         )
 

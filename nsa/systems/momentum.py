@@ -180,7 +180,7 @@ def body_rate(
     rhs = -np.einsum("bij,bj->bi", A_s, qdot_s)
     if L0 is not None:
         rhs = rhs + L0
-    return solve(A_w, rhs[..., None])[..., 0]
+    return solve.batch(A_w, rhs[..., None])[..., 0]
 
 
 def body_rate_jacobian(
@@ -190,7 +190,7 @@ def body_rate_jacobian(
     the chosen shape dofs (e.g. the tail's two, `MomentumLayout.dofs`) at zero momentum."""
     if cols is not None:
         A_s = A_s[:, :, cols]
-    return -solve(A_w, A_s)
+    return -solve.batch(A_w, A_s)
 
 
 @dataclass(frozen=True)
