@@ -23,7 +23,10 @@ from nsa.control.linalg import pinv_mv
 @kernel("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8[:])", "(n),(n,m),(n),(n),()->(m)")
 def ikc_command(e, J, f, K, kK, u):
     """u = J+ (kK lambda - f) (m,), lambda = K e."""
-    pinv_mv(J, kK * (K * e) - f, u)
+    r = np.empty(len(e))
+    for i in range(len(e)):  # loops, not array expressions: each of those allocates
+        r[i] = kK * (K[i] * e[i]) - f[i]
+    pinv_mv(J, r, u)
 
 
 @dataclass(frozen=True)

@@ -18,14 +18,15 @@ import numpy as np
 
 from nsa.compiled import kernel
 from nsa.control.base import BaseController
-from nsa.control.linalg import pinv_mv, tmatvec
+from nsa.control.linalg import inner, pinv_mv
 
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8, f8[:])", "(n),(n,m),(n),()->(m)")
 def jacobian_transpose_command(e, J, f, k, u):
     """u = k J^T e - J+ f (m,)."""
     pinv_mv(J, f, u)
-    u[:] = k * tmatvec(J, e) - u
+    for i in range(len(u)):
+        u[i] = k * inner(J[:, i], e) - u[i]
 
 
 @dataclass(frozen=True)

@@ -80,18 +80,29 @@ def _gram_factor(J):
 
 
 @jit
-def _gram_solve(L, x):
-    """x <- (L L^T)^-1 x for the factor L of `_gram_factor`: two triangular solves, in
-    place (an allocation costs more than a small solve)."""
-    m = len(x)
-    for i in range(m):
+def _forward(L, x):
+    """x <- L^-1 x, in place, for the lower-triangular L of `_gram_factor`."""
+    for i in range(len(x)):
         for k in range(i):
             x[i] -= L[i, k] * x[k]
         x[i] /= L[i, i]
-    for i in range(m - 1, -1, -1):
-        for k in range(i + 1, m):
+
+
+@jit
+def _backward(L, x):
+    """x <- L^-T x, in place."""
+    for i in range(len(x) - 1, -1, -1):
+        for k in range(i + 1, len(x)):
             x[i] -= L[k, i] * x[k]
         x[i] /= L[i, i]
+
+
+@jit
+def _gram_solve(L, x):
+    """x <- (L L^T)^-1 x for the factor L of `_gram_factor`: two triangular solves, in
+    place (an allocation costs more than a small solve)."""
+    _forward(L, x)
+    _backward(L, x)
 
 
 @kernel("void(f8[:, :], f8[:], f8[:])", "(n,m),(n)->(m)")
@@ -162,15 +173,28 @@ def null_direction(J, t):
     n - 1: I - J J+ = t t^T, so t is that projector's largest column, normalised. Its sign is
     arbitrary; the laws are built so that it does not matter. NaN where J is singular."""
     n, m = J.shape
-    if m != n - 1:
-        t[:] = np.nan  # no one null direction: the laws check the shapes before
+    L, full_rank = _gram_factor(J)
+    if m != n - 1 or not full_rank:  # no one null direction (the laws check the shapes)
+        t[:] = np.nan
         return
-    P = np.empty((n, n))
-    range_projector(J, P)
+    # The diagonal of I - P is 1 - |L^-1 j_r|^2 (j_r row r of J), a projector's column
+    # norms squared: the largest column is picked from n triangular solves, then formed as
+    # e_r - J (J^T J)^-1 j_r, without forming P.
+    Y = J.T.copy()
+    best, pick = -np.inf, 0
     for r in range(n):
-        P[:, r] = -P[:, r]
-        P[r, r] += 1.0
-    largest_column(P, t)
+        _forward(L, Y[:, r])
+        d = 1.0 - inner(Y[:, r], Y[:, r])
+        if d > best:
+            best, pick = d, r
+    z = Y[:, pick]
+    _backward(L, z)  # (J^T J)^-1 j_pick
+    size = 0.0
+    for r in range(n):
+        t[r] = (1.0 if r == pick else 0.0) - inner(J[r], z)
+        size += t[r] * t[r]
+    for r in range(n):
+        t[r] /= np.sqrt(size)
 
 
 @jit
@@ -194,7 +218,9 @@ def _det(A):
         if U[j, j] == 0.0:
             return 0.0
         for i in range(j + 1, k):
-            U[i, j:] -= U[i, j] / U[j, j] * U[j, j:]
+            ratio = U[i, j] / U[j, j]
+            for c in range(j, k):
+                U[i, c] -= ratio * U[j, c]
     return det
 
 
@@ -226,12 +252,15 @@ def solve(A, Y, X):
             _swap_rows(X, j, pivot)
         for i in range(j + 1, k):
             ratio = U[i, j] / U[j, j]
-            U[i, j:] -= ratio * U[j, j:]
-            X[i] -= ratio * X[j]
+            for c in range(j, k):
+                U[i, c] -= ratio * U[j, c]
+            for c in range(X.shape[1]):
+                X[i, c] -= ratio * X[j, c]
     for j in range(k - 1, -1, -1):
-        for i in range(j + 1, k):
-            X[j] -= U[j, i] * X[i]
-        X[j] /= U[j, j]
+        for c in range(X.shape[1]):
+            for i in range(j + 1, k):
+                X[j, c] -= U[j, i] * X[i, c]
+            X[j, c] /= U[j, j]
 
 
 def _octonion_table() -> np.ndarray:

@@ -260,7 +260,8 @@ def range_slide(J, lam, grad_W, slide):
     g = tmatvec(J, lam)  # the only direction that changes V
     gg = inner(g, g)
     along = inner(g, grad_W) / gg if gg > 0.0 else 0.0
-    slide[:] = -(grad_W - along * g)
+    for i in range(len(g)):
+        slide[i] = -(grad_W[i] - along * g[i])
 
 
 @kernel(
@@ -270,7 +271,10 @@ def range_slide(J, lam, grad_W, slide):
 def nsa_rate(e, J, f, K, kK, kN, orient_band, switch_angle, orientation, omega, table, skew, r):
     """r = kK lambda + kN gamma w - f (n,), lambda = K e: the state rate NSA asks J u to
     make. NSA commands J+ r; NSA-QP tracks r through J under the limits."""
-    lam, t = K * e, np.empty(len(e))
+    n = len(e)
+    lam, t = np.empty(n), np.empty(n)
+    for i in range(n):
+        lam[i] = K[i] * e[i]
     null_direction(J, t)
     avoidance_term(lam, t, J, orient_band, switch_angle, orientation, omega, table, skew, r)
     for i in range(len(e)):  # r holds gamma w
@@ -306,9 +310,12 @@ def nsa_command(
     nsa_rate(e, J, f, K, kK, kN, orient_band, switch_angle, orientation, omega, table, skew, r)
     pinv_mv(J, r, u)
     if range_gain > 0.0:
-        slide = np.empty(len(u))
-        range_slide(J, K * e, range_gain * grad_W, slide)
-        u += slide
+        lam, slide = np.empty(len(e)), np.empty(len(u))
+        for i in range(len(e)):
+            lam[i] = K[i] * e[i]
+        range_slide(J, lam, range_gain * grad_W, slide)
+        for i in range(len(u)):
+            u[i] += slide[i]
 
 
 @functools.lru_cache(maxsize=64)
