@@ -75,7 +75,9 @@ def wheel(tmp_path_factory) -> Path:
     return path
 
 
-def _use_from_elsewhere(python: Path, work: Path, expect_inside: Path) -> None:
+def _use_from_elsewhere(python: Path, work: Path, expect_inside: Path, fresh: bool) -> None:
+    """`fresh`: the install's sources are new to numba's cache (a wheel), so that its first
+    run compiles; an editable install shares the checkout's cache with the tests."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     env["MUJOCO_GL"] = "egl"
     where = _sh(
@@ -89,21 +91,15 @@ def _use_from_elsewhere(python: Path, work: Path, expect_inside: Path) -> None:
     assert Path(where[1], "unicycle.xml").is_file()
     version = _sh(python, "-m", "nsa.bench", "--version", cwd=work, env=env).stdout
     assert version.strip() == "nsa 0.1.0"
-    _sh(
-        python,
-        "-m",
-        "nsa.bench",
-        "unicycle",
-        "--grid",
-        "--size",
-        "2",
-        "--horizon",
-        "0.1",
-        "--quiet",
-        cwd=work,
-        env=env,
-    )
+    sweep = [python, "-m", "nsa.bench", "unicycle", "--grid", "--size", "2", "--horizon", "0.1"]
+    first = _sh(*sweep, "--quiet", cwd=work, env=env).stderr
     assert (work / "runs" / "unicycle" / "paper" / "summary.json").is_file()
+    # The first run after the install compiles the kernels and says so, with the time it
+    # took; the second loads them from the cache (nsa.compiled) and says nothing of it.
+    if fresh:
+        assert "nsa: compiling" in first and "nsa: compiled in" in first, first
+    second = _sh(*sweep, "--quiet", "--out", work / "again", cwd=work, env=env).stderr
+    assert "compil" not in second, second
     _sh(
         python,
         "-m",
@@ -132,7 +128,7 @@ def test_wheel_carries_models_and_benchmarks_and_runs_anywhere(wheel, tmp_path):
     _pip(python, wheel)
     work = tmp_path / "elsewhere"
     work.mkdir()
-    _use_from_elsewhere(python, work, tmp_path / "venv")
+    _use_from_elsewhere(python, work, tmp_path / "venv", fresh=True)
 
 
 def test_editable_install_runs_anywhere(tmp_path):
@@ -140,4 +136,4 @@ def test_editable_install_runs_anywhere(tmp_path):
     _pip(python, "-e", ROOT)
     work = tmp_path / "elsewhere"
     work.mkdir()
-    _use_from_elsewhere(python, work, ROOT)
+    _use_from_elsewhere(python, work, ROOT, fresh=False)
