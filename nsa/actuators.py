@@ -16,7 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nsa.compiled import jit
 from nsa.gl import import_mujoco
+from nsa.limits import at_bound_of
 
 mujoco = import_mujoco()
 
@@ -73,13 +75,61 @@ class ForceEnvelope:
 
     def at(self, velocity: np.ndarray) -> np.ndarray:
         """The bounds (B, nu, 2) of each actuator's force at its velocity (B, nu)."""
-        bounds = np.array(np.broadcast_to(self.forcerange, (*velocity.shape, 2)))
-        if self.motors.size:
-            back_emf = self.constant * velocity[:, self.motors]
-            m = self.motors
-            bounds[:, m, 0] = np.maximum(bounds[:, m, 0], self.gain * (-self.vmax - back_emf))
-            bounds[:, m, 1] = np.minimum(bounds[:, m, 1], self.gain * (self.vmax - back_emf))
+        bounds = np.empty((*velocity.shape, 2))
+        _bounds_rows(np.asarray(velocity, dtype=float), *self._rows(len(velocity)), bounds)
         return bounds
+
+    def saturated(self, force: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """(B,) whether any actuator's force (B, nu) sits on (or beyond) its bound at its
+        velocity (B, nu), up to `limits.at_bound`'s rounding slack."""
+        out = np.empty(len(force), dtype=bool)
+        _saturated_rows(force, velocity, *self._rows(len(force)), out)
+        return out
+
+    def _rows(self, B: int) -> tuple:
+        """The envelope per simulation, for the compiled loops: forcerange (B, nu, 2), the
+        motor slot of each actuator (-1: none) and the motors' K / R, K, Vmax (B, k)."""
+        nu = self.forcerange.shape[-2]
+        slot = np.full(nu, -1)
+        slot[self.motors] = np.arange(len(self.motors))
+        k = len(self.motors)
+        per_sim = [
+            np.broadcast_to(np.asarray(a, dtype=float), (B, k))
+            for a in (self.gain, self.constant, self.vmax)
+        ]
+        return (np.broadcast_to(self.forcerange, (B, nu, 2)), slot, *per_sim)
+
+
+@jit
+def _bounds(p, i, velocity, forcerange, slot, gain, constant, vmax):
+    """Actuator i's force bounds (low, high) in simulation p at its velocity: its
+    forcerange, within a DC motor's torque-speed line where it is one."""
+    low, high = forcerange[p, i, 0], forcerange[p, i, 1]
+    j = slot[i]
+    if j >= 0:
+        back_emf = constant[p, j] * velocity[p, i]
+        low = max(low, gain[p, j] * (-vmax[p, j] - back_emf))
+        high = min(high, gain[p, j] * (vmax[p, j] - back_emf))
+    return low, high
+
+
+@jit
+def _bounds_rows(velocity, forcerange, slot, gain, constant, vmax, out) -> None:
+    for p in range(velocity.shape[0]):
+        for i in range(velocity.shape[1]):
+            out[p, i, 0], out[p, i, 1] = _bounds(
+                p, i, velocity, forcerange, slot, gain, constant, vmax
+            )
+
+
+@jit
+def _saturated_rows(force, velocity, forcerange, slot, gain, constant, vmax, out) -> None:
+    for p in range(force.shape[0]):
+        hit = False
+        for i in range(force.shape[1]):
+            low, high = _bounds(p, i, velocity, forcerange, slot, gain, constant, vmax)
+            hit |= at_bound_of(force[p, i], low, high)
+        out[p] = hit
 
 
 def servo_gains(model: mujoco.MjModel, actuators: np.ndarray) -> np.ndarray:

@@ -187,16 +187,21 @@ def limit_command(
 
 
 @jit
+def at_bound_of(x: float, low: float, high: float) -> bool:
+    """Whether x is at or beyond low or high, each bound brought in by the slack
+    1e-9 (1 + |bound|) (1e-9 for an infinite one)."""
+    low += 1e-9 * (1.0 + abs(low)) if np.isfinite(low) else 1e-9
+    high -= 1e-9 * (1.0 + abs(high)) if np.isfinite(high) else 1e-9
+    return x <= low or x >= high
+
+
+@jit
 def _at_bound_rows(x, lo, hi, out) -> None:
-    """out[p]: whether any x[p, i] is at or beyond lo[p, i] or hi[p, i], each bound brought
-    in by the slack 1e-9 (1 + |bound|) (1e-9 for an infinite one)."""
+    """out[p]: whether any x[p, i] is at or beyond lo[p, i] or hi[p, i] (at_bound_of)."""
     for p in range(x.shape[0]):
         hit = False
         for i in range(x.shape[1]):
-            low, high = lo[p, i], hi[p, i]
-            low += 1e-9 * (1.0 + abs(low)) if np.isfinite(low) else 1e-9
-            high -= 1e-9 * (1.0 + abs(high)) if np.isfinite(high) else 1e-9
-            hit |= x[p, i] <= low or x[p, i] >= high
+            hit |= at_bound_of(x[p, i], lo[p, i], hi[p, i])
         out[p] = hit
 
 

@@ -24,8 +24,43 @@ import math
 
 import numpy as np
 
+from nsa.compiled import jit
+
 FINAL_WINDOW = 0.25  # the last quarter of the horizon: where Delta is measured
 NEIGHBOURHOOD_FACTOR = 2.0  # reached: within this many times Delta (or the tolerance)
+
+
+@jit
+def _observe_rows(measured, tolerance, k, in_window, last_outside, neighbourhood) -> None:
+    """Per point p: last_outside[p] = k where a measure is at or beyond its tolerance (or
+    not finite); in the final window, each measure's running maximum (a non-finite one
+    counts as infinite)."""
+    for p in range(measured.shape[0]):
+        outside = False
+        for j in range(measured.shape[1]):
+            value = measured[p, j]
+            finite = np.isfinite(value)
+            outside |= value >= tolerance[j] or not finite
+            if in_window:
+                neighbourhood[p, j] = max(neighbourhood[p, j], value if finite else np.inf)
+        if outside:
+            last_outside[p] = k
+
+
+@jit
+def _actuate_rows(
+    saturated, force, velocity, stopped, dt, saturated_steps, effort, active_steps
+) -> None:
+    """Per point still stepped: one more step, saturated or not, and its power's effort."""
+    for p in range(force.shape[0]):
+        if stopped[p]:
+            continue
+        power = 0.0
+        for i in range(force.shape[1]):
+            power += abs(force[p, i] * velocity[p, i])
+        effort[p] += power * dt
+        saturated_steps[p] += saturated[p]
+        active_steps[p] += 1
 
 
 class Tracker:
@@ -50,14 +85,14 @@ class Tracker:
 
     def observe(self, k: int, measured: np.ndarray) -> None:
         """The error measures (B, M) of the state after k steps."""
-        outside = ((measured >= self.tolerance) | ~np.isfinite(measured)).any(axis=-1)
-        self.last_outside[outside] = k
-        if k >= self.window_start:
-            np.maximum(
-                self.neighbourhood,
-                np.where(np.isfinite(measured), measured, np.inf),
-                out=self.neighbourhood,
-            )
+        _observe_rows(
+            np.ascontiguousarray(measured, dtype=float),
+            self.tolerance,
+            k,
+            k >= self.window_start,
+            self.last_outside,
+            self.neighbourhood,
+        )
 
     def sample(self, k: int, measured: np.ndarray) -> None:
         """The measures at a recorded step k, for the time to enter the neighbourhood."""
@@ -78,13 +113,21 @@ class Tracker:
         return np.asarray(self.sample_steps, dtype=float)[first_in] * self.dt
 
     def actuate(
-        self, saturated: np.ndarray, power: np.ndarray, active: np.ndarray | None = None
+        self, saturated: np.ndarray, force: np.ndarray, velocity: np.ndarray, stopped: np.ndarray
     ) -> None:
-        """One step's actuator saturation flags (B,) and absolute mechanical power (B,);
-        `active` (B,) marks the simulations still stepped (None: all)."""
-        self.saturated_steps += saturated
-        self.effort += power * self.dt
-        self.active_steps += 1 if active is None else active
+        """One step's actuator saturation flags (B,), the actuators' forces and velocities
+        (B, nu), whose absolute mechanical power sum |force velocity| the effort integrates,
+        and which simulations are no longer stepped (B,): they count nothing."""
+        _actuate_rows(
+            saturated,
+            force,
+            velocity,
+            stopped,
+            self.dt,
+            self.saturated_steps,
+            self.effort,
+            self.active_steps,
+        )
         self.steps += 1
 
     def hold(self, k: int, measured: np.ndarray, active: np.ndarray | None = None) -> None:

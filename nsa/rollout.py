@@ -530,10 +530,9 @@ def _closed_loop(
 
         # Saturated: at a control bound, or on the force envelope at the actuators' speed
         # (force and velocity both of the state the step started from).
-        saturated = ctrl_saturated | at_bound(force, envelope.at(velocity))
+        saturated = ctrl_saturated | envelope.saturated(force, velocity)
         stopped = failures.diverged | scored
-        power = np.where(stopped, 0.0, np.abs(force * velocity).sum(axis=-1))
-        tracker.actuate(saturated & ~stopped, power, None if not scored.any() else ~stopped)
+        tracker.actuate(saturated, force, velocity, stopped)
         stop = system.at_stop(batch)
         if stop is not None:
             tracker.at_stop(stop & ~stopped)

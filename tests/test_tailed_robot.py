@@ -368,7 +368,7 @@ def test_a_scored_point_is_judged_at_its_scoring():
         t.observe(k, np.array(m)[:, None])
         if k < 4:
             active = np.array([k < 2, k < 2])
-            t.actuate(active, np.ones(2), active)
+            t.actuate(active, np.ones((2, 1)), np.ones((2, 1)), ~active)
     rec = t.records(np.array([[0.5], [2.0]]), np.zeros(2, bool), np.array([2, 2]))
     assert rec["converged"].tolist() == [True, False]
     np.testing.assert_allclose(rec["time_to_converge"], [0.1, np.nan])

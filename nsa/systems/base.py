@@ -11,6 +11,7 @@ repeated here: the MJCF is the one source of physical truth.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, NamedTuple
@@ -18,6 +19,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from nsa.actuators import unlimited_free
+from nsa.compiled import kernel
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.resources import data_dir
@@ -57,6 +59,28 @@ class Observation(NamedTuple):
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Wrap angles to [-pi, pi)."""
     return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@kernel("void(f8[:], f8[:], b1[:], f8[:])", "(n),(n),(n)->(n)")
+def difference(target, x, angular, e):
+    """e = target (-) x (n,): the difference, the `angular` components wrapped to
+    [-pi, pi)."""
+    for i in range(len(x)):
+        e[i] = target[i] - x[i]
+        if angular[i]:
+            e[i] = (e[i] + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@kernel("void(f8[:], i8[:, :], f8[:], f8[:])", "(n),(M,k),(M)->(M)")
+def norms(e, components, scale, out):
+    """out[j] = scale[j] |e[components[j]]| (M,): the Euclidean norm of each measure's
+    components (a row of indices, padded with -1), times its scale."""
+    for j in range(components.shape[0]):
+        total = 0.0
+        for i in components[j]:
+            if i >= 0:
+                total += e[i] * e[i]
+        out[j] = scale[j] * np.sqrt(total)
 
 
 class single:  # noqa: N801 (reads as the function it stands in for)
@@ -189,10 +213,8 @@ class System:
 
     def error(self, target: np.ndarray, x: np.ndarray) -> np.ndarray:
         """e = x_d (-) x: the difference, with angular components wrapped."""
-        e = np.asarray(target) - x
-        angular = np.asarray(self.angular)
-        e[..., angular] = wrap_angle(e[..., angular])
-        return e
+        target, x = np.asarray(target, dtype=float), np.asarray(x, dtype=float)
+        return difference.batch(target, x, np.asarray(self.angular, dtype=bool))
 
     observe_stage: ClassVar[int] = int(mujoco.mjtStage.mjSTAGE_NONE)
     """What `observe` needs computed at the state after each step: mjSTAGE_NONE for the
@@ -340,7 +362,18 @@ class System:
 
     def measure(self, e: np.ndarray) -> np.ndarray:
         """Every measure of the error, (B, len(measures)), in the measures' units."""
-        return np.stack([mm.of(e) for mm in self.measures], axis=-1)
+        return norms.batch(np.asarray(e, dtype=float), *self.measure_table())
+
+    @classmethod
+    @functools.cache
+    def measure_table(cls) -> tuple[np.ndarray, np.ndarray]:
+        """The measures as `norms` takes them: each one's components (a row, padded with
+        -1) and its scale."""
+        widest = max(len(m.components) for m in cls.measures)
+        components = np.array(
+            [m.components + (-1,) * (widest - len(m.components)) for m in cls.measures]
+        )
+        return components, np.array([m.scale for m in cls.measures], dtype=float)
 
     def state_label(self, i: int) -> str:
         """Component i's name for an axis of a figure, in file units."""
