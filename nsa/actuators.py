@@ -12,7 +12,7 @@ saturated when its force sits on that envelope, not on a constant box.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -53,6 +53,7 @@ class ForceEnvelope:
     gain: np.ndarray  # K / R of each motor, N m / V
     constant: np.ndarray  # K, V s / rad
     vmax: np.ndarray  # V
+    rows_of: dict = field(default_factory=dict, compare=False, repr=False)  # per batch size
 
     @classmethod
     def of(
@@ -88,7 +89,13 @@ class ForceEnvelope:
 
     def _rows(self, B: int) -> tuple:
         """The envelope per simulation, for the compiled loops: forcerange (B, nu, 2), the
-        motor slot of each actuator (-1: none) and the motors' K / R, K, Vmax (B, k)."""
+        motor slot of each actuator (-1: none) and the motors' K / R, K, Vmax (B, k); made
+        once per batch size (a rollout asks every step)."""
+        if B not in self.rows_of:
+            self.rows_of[B] = self._make_rows(B)
+        return self.rows_of[B]
+
+    def _make_rows(self, B: int) -> tuple:
         nu = self.forcerange.shape[-2]
         slot = np.full(nu, -1)
         slot[self.motors] = np.arange(len(self.motors))

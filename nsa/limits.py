@@ -111,7 +111,10 @@ def _rows(x, bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     strided: one compiled signature serves every caller."""
     x = np.ascontiguousarray(x, dtype=float)
     bounds = np.asarray(bounds, dtype=float)
-    return (x, *(np.broadcast_to(bounds[..., k], x.shape) for k in (0, 1)))
+    lo, hi = bounds[..., 0], bounds[..., 1]
+    if lo.shape != x.shape:  # (nu, 2) for every point: broadcast (a no-op costs as much)
+        lo, hi = np.broadcast_to(lo, x.shape), np.broadcast_to(hi, x.shape)
+    return x, lo, hi
 
 
 def _limit(ctrl, ctrlrange, held, keep) -> tuple[np.ndarray, np.ndarray]:

@@ -407,14 +407,16 @@ def _closed_loop(
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     system.set_state(batch, x0)
     batch.forward()
+    # views of the Batch's own memory, which stays where it is: bound once, not per step
     ctrl, force, velocity = batch.ctrl, batch.actuator_force, batch.actuator_velocity
+    qpos, warning_counts = batch.qpos, batch.warning[:, :, 1]
     # the force each actuator can give at its speed (a motor's falls with it), from each
     # simulation's own force range and motor constants where they are swept
     envelope = ForceEnvelope.of(
         model, batch.expanded("actuator_forcerange"), batch.expanded("actuator_gainprm")
     )
     ctrlrange = system.control_range(batch)  # (B, nu, 2), renewed with every command
-    warnings = batch.warning[:, :, 1].copy()  # zero after the reset: any is a failure
+    warnings = warning_counts.copy()  # zero after the reset: any is a failure
     failures = Failures(B)
     scored = np.zeros(B, dtype=bool)  # judged and stopped, not failed
     scored_at = np.full(B, -1)  # the step of the scored state
@@ -516,14 +518,14 @@ def _closed_loop(
             for i in err.ids:  # the rare path: a Python loop over the failed ones only
                 reason[i] = f"MuJoCo error: {batch.error(int(i))}"
             failures.mark(reason != "", reason)
-        now = batch.warning[:, :, 1]
+        now = warning_counts
         if (now != warnings).any():  # the whole batch first: rare, cheap
             rose = (now > warnings).any(axis=-1)
             if rose.any():
                 failures.mark(rose, _warning_reason(warnings, now))
             warnings = now.copy()
-        if not np.isfinite(batch.qpos).all():
-            failures.mark(~np.isfinite(batch.qpos).all(axis=-1), "non-finite state")
+        if not np.isfinite(qpos).all():
+            failures.mark(~np.isfinite(qpos).all(axis=-1), "non-finite state")
         if failures.count != seen:  # step only the live ones from now on
             seen = failures.count
             alive_ids = np.flatnonzero(~(failures.diverged | scored))
