@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from nsa.control import Aicardi, Astolfi, JacobianTranspose
+from nsa.control.linalg import wrap_angle as wrap
 from nsa.control.unicycle_polar import polar_error
 from nsa.kinematic import converged, simulate
 from nsa.systems import get_system
-from nsa.systems.base import wrap_angle as wrap
 
 UNICYCLE = get_system("unicycle")()
 TARGET = np.array([0.5, -1.0, np.deg2rad(120.0)])

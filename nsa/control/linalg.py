@@ -27,6 +27,13 @@ def bdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @jit
+def wrap_angle(a):
+    """An angle wrapped to [-pi, pi) (in compiled code; called from numpy, every entry of
+    an array): the error maps' and the polar laws' one wrap."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@jit
 def inner(a, b):
     """a . b for two vectors: a loop, where np.dot would call BLAS on a few entries."""
     s = 0.0

@@ -42,13 +42,7 @@ import numpy as np
 
 from nsa.compiled import jit, kernel
 from nsa.control.base import BaseController
-from nsa.control.linalg import pinv_mv
-
-
-@jit
-def wrap(a: float) -> float:
-    """An angle wrapped to [-pi, pi)."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
+from nsa.control.linalg import pinv_mv, wrap_angle
 
 
 @jit
@@ -59,7 +53,7 @@ def polar_error(e, J):
     gx = ct * e[0] + st * e[1]  # the position error in the target's frame
     gy = -st * e[0] + ct * e[1]
     theta = math.atan2(gy, gx)
-    return math.hypot(gx, gy), wrap(theta + e[2]), theta  # alpha = theta - phi, phi = -e_h
+    return math.hypot(gx, gy), wrap_angle(theta + e[2]), theta  # alpha = theta - phi, phi = -e_h
 
 
 @jit
@@ -68,7 +62,7 @@ def polar_input(rho, e, J, f, v, omega, turn_gain, resolution, u):
     in place with the law's heading gain, less the drift's cancellation J+ f (module
     docstring)."""
     if rho < resolution:
-        v, omega = 0.0, turn_gain * wrap(e[2])
+        v, omega = 0.0, turn_gain * wrap_angle(e[2])
     pinv_mv(J, f, u)
     u[0], u[1] = v - u[0], omega - u[1]
 
@@ -208,6 +202,6 @@ def astolfi_command(e, J, f, k_rho, k_alpha, k_beta, reverse, resolution, u):
     rho, alpha, theta = polar_error(e, J)
     beta, sign = -theta, 1.0
     if reverse and abs(alpha) > np.pi / 2:
-        alpha, beta, sign = wrap(alpha + np.pi), wrap(beta + np.pi), -1.0
+        alpha, beta, sign = wrap_angle(alpha + np.pi), wrap_angle(beta + np.pi), -1.0
     v, omega = sign * k_rho * rho, k_alpha * alpha + k_beta * beta
     polar_input(rho, e, J, f, v, omega, k_alpha, resolution, u)

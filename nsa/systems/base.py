@@ -20,6 +20,7 @@ import numpy as np
 
 from nsa.actuators import unlimited_free
 from nsa.compiled import kernel
+from nsa.control.linalg import wrap_angle
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.resources import data_dir
@@ -44,9 +45,6 @@ class Measure:
     unit: str
     scale: float = 1.0
 
-    def of(self, e: np.ndarray) -> np.ndarray:
-        return self.scale * np.linalg.norm(e[..., list(self.components)], axis=-1)
-
 
 class Observation(NamedTuple):
     """What a controller sees at one step, batched: x (B,n), J (B,n,m), f (B,n)."""
@@ -56,11 +54,6 @@ class Observation(NamedTuple):
     f: np.ndarray
 
 
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to [-pi, pi)."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
 @kernel("void(f8[:], f8[:], b1[:], f8[:])", "(n),(n),(n)->(n)")
 def difference(target, x, angular, e):
     """e = target (-) x (n,): the difference, the `angular` components wrapped to
@@ -68,7 +61,7 @@ def difference(target, x, angular, e):
     for i in range(len(x)):
         e[i] = target[i] - x[i]
         if angular[i]:
-            e[i] = (e[i] + np.pi) % (2.0 * np.pi) - np.pi
+            e[i] = wrap_angle(e[i])
 
 
 @kernel("void(f8[:], i8[:, :], f8[:], f8[:])", "(n),(M,k),(M)->(M)")
