@@ -1,7 +1,9 @@
 """The linear algebra of the control laws, written once per point and compiled.
 
-Each public function here is a `kernel` (nsa.compiled): its body is the maths for one
-point, and the one definition serves one point, a batch and other compiled code. J (n, m)
+The matrix functions here are `kernel`s (nsa.compiled): the body is the maths for one
+point, and the one definition serves one point, a batch (`.batch`) and other compiled
+code; the scalar and vector helpers (`wrap_angle`, `inner`, `matvec`) are compiled
+functions the kernels call. J (n, m)
 is a Jacobian-like map of full column rank m < n. Where a J is rank-deficient to rounding,
 whatever is built from its pseudoinverse is NaN: that point's command is then not finite,
 and the rollout marks it failed while the batch goes on.
