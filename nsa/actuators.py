@@ -18,7 +18,7 @@ import numpy as np
 
 from nsa.compiled import jit
 from nsa.gl import import_mujoco
-from nsa.limits import at_bound_of
+from nsa.limits import at_bound
 
 mujoco = import_mujoco()
 
@@ -83,9 +83,7 @@ class ForceEnvelope:
     def saturated(self, force: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """(B,) whether any actuator's force (B, nu) sits on (or beyond) its bound at its
         velocity (B, nu), up to `limits.at_bound`'s rounding slack."""
-        out = np.empty(len(force), dtype=bool)
-        _saturated_rows(force, velocity, *self._rows(len(force)), out)
-        return out
+        return at_bound(force, self.at(velocity))
 
     def _rows(self, B: int) -> tuple:
         """The envelope per simulation, for the compiled loops: forcerange (B, nu, 2), the
@@ -108,35 +106,19 @@ class ForceEnvelope:
 
 
 @jit
-def _bounds(p, i, velocity, forcerange, slot, gain, constant, vmax):
-    """Actuator i's force bounds (low, high) in simulation p at its velocity: its
-    forcerange, within a DC motor's torque-speed line where it is one."""
-    low, high = forcerange[p, i, 0], forcerange[p, i, 1]
-    j = slot[i]
-    if j >= 0:
-        back_emf = constant[p, j] * velocity[p, i]
-        low = max(low, gain[p, j] * (-vmax[p, j] - back_emf))
-        high = min(high, gain[p, j] * (vmax[p, j] - back_emf))
-    return low, high
-
-
-@jit
 def _bounds_rows(velocity, forcerange, slot, gain, constant, vmax, out) -> None:
+    """out[p, i] <- actuator i's force bounds (low, high) in simulation p at its velocity:
+    its forcerange, within a DC motor's torque-speed line where it is one. One loop, no
+    helper: a compiled helper that takes the arrays costs more per call than this maths."""
     for p in range(velocity.shape[0]):
         for i in range(velocity.shape[1]):
-            out[p, i, 0], out[p, i, 1] = _bounds(
-                p, i, velocity, forcerange, slot, gain, constant, vmax
-            )
-
-
-@jit
-def _saturated_rows(force, velocity, forcerange, slot, gain, constant, vmax, out) -> None:
-    for p in range(force.shape[0]):
-        hit = False
-        for i in range(force.shape[1]):
-            low, high = _bounds(p, i, velocity, forcerange, slot, gain, constant, vmax)
-            hit |= at_bound_of(force[p, i], low, high)
-        out[p] = hit
+            low, high = forcerange[p, i, 0], forcerange[p, i, 1]
+            j = slot[i]
+            if j >= 0:
+                back_emf = constant[p, j] * velocity[p, i]
+                low = max(low, gain[p, j] * (-vmax[p, j] - back_emf))
+                high = min(high, gain[p, j] * (vmax[p, j] - back_emf))
+            out[p, i, 0], out[p, i, 1] = low, high
 
 
 def servo_gains(model: mujoco.MjModel, actuators: np.ndarray) -> np.ndarray:

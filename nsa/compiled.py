@@ -5,16 +5,28 @@ writable, else in the user's cache folder (numba's own fallback, e.g. ~/.cache/n
 a wheel installed into a read-only site-packages), so only the first run after an install
 or an update compiles. That run says so on stderr, once, when compiling starts, and
 at exit it says how long it took; a run that loads everything from the cache says nothing.
+
+Processes that build the same generalized ufunc at once (the workers of a sweep on a fresh
+install) take turns (`build_lock`): numba writes a gufunc's cache as two files, each
+naming the other's code by a tag that depends on the order each process compiled in, so
+two interleaved writes leave a cache whose every later load crashes (numba issue 10128).
 """
 
 from __future__ import annotations
 
 import atexit
+import contextlib
+import os
 import sys
+import tempfile
+import threading
 import time
+from pathlib import Path
 
 import numba
-from numba.core import event
+from numba import types
+from numba.core import cgutils, event
+from numba.extending import intrinsic
 
 
 def jit(fn=None, **options):
@@ -44,6 +56,70 @@ def kernel(signature: str, layout: str):
     return decorate
 
 
+@intrinsic
+def scratch(typingctx, shape):
+    """An uninitialised float64 array of `shape` (an int, or a tuple of ints), C-ordered,
+    on the stack of the compiled function that calls it: a per-point kernel's temporaries
+    without the heap. A heap array costs an allocation and a free, and atomic reference
+    counts wherever it is passed on: more, per point, than a small kernel's maths. It lives
+    until that function returns, so a function never returns one, and never calls it
+    inside a loop (each call takes more stack until the return)."""
+    dims = (shape,) if isinstance(shape, types.Integer) else shape
+    if not isinstance(dims, (tuple, types.BaseTuple)) or not all(
+        isinstance(d, types.Integer) for d in dims
+    ):
+        return None
+    array = types.Array(types.float64, len(dims), "C")
+
+    def codegen(context, builder, signature, args):
+        if isinstance(shape, types.Integer):
+            values = [args[0]]
+        else:
+            values = cgutils.unpack_tuple(builder, args[0])
+        sizes = [context.cast(builder, v, t, types.intp) for v, t in zip(values, dims)]
+        count = context.get_constant(types.intp, 1)
+        for size in sizes:
+            count = builder.mul(count, size)
+        data = builder.alloca(context.get_data_type(types.float64), size=count)
+        itemsize = context.get_constant(types.intp, 8)
+        strides, stride = [], itemsize
+        for size in reversed(sizes):
+            strides.insert(0, stride)
+            stride = builder.mul(stride, size)
+        out = context.make_array(array)(context, builder)
+        context.populate_array(
+            out, data=data, shape=sizes, strides=strides, itemsize=itemsize, meminfo=None
+        )
+        return out._getvalue()
+
+    return array(shape), codegen
+
+
+try:
+    import fcntl
+except ImportError:  # Windows: the processes' turns are not enforced there
+    fcntl = None
+
+BUILD_LOCK = Path(tempfile.gettempdir()) / f"nsa-compile-{os.getuid() if fcntl else 0}.lock"
+_THREADS = threading.Lock()  # flock orders processes; this, the threads of one
+
+
+@contextlib.contextmanager
+def build_lock():
+    """Held while building (compiling or loading from the cache) a generalized ufunc: one
+    process of this user at a time, one thread of this process."""
+    with _THREADS:
+        if fcntl is None:
+            yield
+            return
+        with open(BUILD_LOCK, "a") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)
+
+
 class _Batched:
     """A per-point function's generalized ufunc, built when first called."""
 
@@ -54,9 +130,11 @@ class _Batched:
 
     def __call__(self, *args, **kwargs):
         if self.ufunc is None:
-            self.ufunc = numba.guvectorize(
-                [self.signature], self.layout, nopython=True, cache=True
-            )(self.fn)
+            with build_lock():
+                if self.ufunc is None:
+                    self.ufunc = numba.guvectorize(
+                        [self.signature], self.layout, nopython=True, cache=True
+                    )(self.fn)
         return self.ufunc(*args, **kwargs)
 
 

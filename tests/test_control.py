@@ -1,5 +1,9 @@
 """Properties of IKC and NSA on random Jacobians and on the kinematic unicycle."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -622,3 +626,66 @@ def test_every_built_in_law_gives_a_point_what_the_batch_gives_it(kind):
     for i in range(len(e)):
         one = controller.command(e[i : i + 1], J[i : i + 1], f[i : i + 1], limits.take(i))
         np.testing.assert_array_equal((one[0] if isinstance(one, tuple) else one)[0], u[i])
+
+
+HEAP_CHECK = """
+import numpy as np
+from numba.core.runtime import rtsys
+from nsa.control import CONTROLLERS, NSA, Controller, InputLimits
+from nsa.systems import Unicycle
+
+rng = np.random.default_rng(0)
+unicycle = Unicycle()
+
+
+def case(controller, n, m, e=None, J=None, grad=False):
+    def call(B):
+        ee = rng.normal(size=(B, n)) if e is None else np.broadcast_to(e, (B, n))
+        JJ = rng.normal(size=(B, n, m)) if J is None else np.broadcast_to(J, (B, n, m))
+        ones = np.ones((B, m))
+        limits = InputLimits(np.broadcast_to(np.eye(m), (B, m, m)), 0 * ones, -ones, ones,
+                             ones if grad else None)
+        controller.command(ee, JJ, 0.1 * rng.normal(size=(B, n)), limits)
+    return call
+
+
+x = rng.uniform(-2.0, 2.0, size=(1, 3))
+J0 = unicycle.jacobian(np.zeros((1, 3)))[0]  # its null direction: (0, 1, 0)
+cases = {
+    kind: case(cls(K=(1.0, 2.0, 0.5)) if issubclass(cls, Controller) else cls(), 3, 2,
+               unicycle.error(np.zeros(3), x)[0], unicycle.jacobian(x)[0], grad=True)
+    for kind, cls in CONTROLLERS.items()
+}
+cases["nsa escape"] = case(NSA(K=(1, 1, 1)), 3, 2, np.array([0.0, 1.0, 0.0]), J0)
+cases["nsa range slide"] = case(NSA(K=(1, 1, 1), range_gain=0.5), 3, 2, grad=True)
+cases["nsa skew, odd m"] = case(NSA(K=(1,) * 4), 4, 3)
+cases["nsa skew, odd m, escape"] = case(
+    NSA(K=(1,) * 4), 4, 3, np.array([0.0, 0.0, 1.0, 1.0]), np.eye(4)[:, [0, 1, 3]])
+cases["nsa skew"] = case(NSA(K=(1,) * 5), 5, 4)
+cases["nsa 7-D"] = case(NSA(K=(1,) * 7), 7, 6)
+for name, call in cases.items():
+    call(1)  # compiled, or loaded from the cache: that allocates, once
+    counts = []
+    for B in (1, 40):
+        before = rtsys.get_allocation_stats().alloc
+        call(B)
+        counts.append(rtsys.get_allocation_stats().alloc - before)
+    print(name, counts[1] - counts[0])
+"""
+
+
+def test_the_compiled_laws_take_nothing_from_the_heap_per_point(tmp_path):
+    """Every built-in law keeps its per-point temporaries on the stack (nsa.compiled.scratch):
+    a batch of 40 points makes as many heap allocations in numba's runtime as one point
+    does, through every branch (the escape, the range slide, the skew form with an unpaired
+    input, 7-D). A heap array per point costs more than the maths of a small law."""
+    script = tmp_path / "heap.py"
+    script.write_text(HEAP_CHECK)
+    env = dict(os.environ, NUMBA_NRT_STATS="1")
+    proc = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    extra = dict(line.rsplit(" ", 1) for line in proc.stdout.splitlines())
+    assert len(extra) >= len(CONTROLLERS) + 6, proc.stdout
+    assert all(v == "0" for v in extra.values()), extra

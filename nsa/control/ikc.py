@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.compiled import kernel
+from nsa.compiled import kernel, scratch
 from nsa.control.base import Controller
 from nsa.control.linalg import pinv_mv
 
@@ -23,7 +23,7 @@ from nsa.control.linalg import pinv_mv
 @kernel("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8[:])", "(n),(n,m),(n),(n),()->(m)")
 def ikc_command(e, J, f, K, kK, u):
     """u = J+ (kK lambda - f) (m,), lambda = K e."""
-    r = np.empty(len(e))
+    r = scratch(len(e))
     for i in range(len(e)):  # loops, not array expressions: each of those allocates
         r[i] = kK * (K[i] * e[i]) - f[i]
     pinv_mv(J, r, u)

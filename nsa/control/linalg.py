@@ -3,7 +3,8 @@
 The matrix functions here are `kernel`s (nsa.compiled): the body is the maths for one
 point, and the one definition serves one point, a batch (`.batch`) and other compiled
 code; the scalar and vector helpers (`wrap_angle`, `inner`, `matvec`) are compiled
-functions the kernels call. J (n, m)
+functions the kernels call. They write their results into arrays they are given and keep
+their temporaries on the stack (`scratch`): nothing per point touches the heap. J (n, m)
 is a Jacobian-like map of full column rank m < n. Where a J is rank-deficient to rounding,
 whatever is built from its pseudoinverse is NaN: that point's command is then not finite,
 and the rollout marks it failed while the batch goes on.
@@ -13,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from nsa.compiled import jit, kernel
+from nsa.compiled import jit, kernel, scratch
 
 EPS = float(np.finfo(float).eps)  # a constant to the compiled code
 
@@ -45,30 +46,28 @@ def inner(a, b):
 
 
 @jit
-def matvec(A, x):
-    """A x for one matrix A (p, q) and vector x (q,), as loops."""
-    out = np.zeros(A.shape[0])
+def matvec(A, x, out):
+    """out (p,) = A x for one matrix A (p, q) and vector x (q,), as loops."""
     for i in range(A.shape[0]):
         out[i] = inner(A[i], x)
-    return out
 
 
 @jit
-def tmatvec(A, x):
-    """A^T x for one matrix A (p, q) and vector x (p,), as loops."""
-    out = np.zeros(A.shape[1])
+def tmatvec(A, x, out):
+    """out (q,) = A^T x for one matrix A (p, q) and vector x (p,), as loops."""
+    out[:] = 0.0
     for r in range(A.shape[0]):
-        out += A[r] * x[r]
-    return out
+        for c in range(A.shape[1]):
+            out[c] += A[r, c] * x[r]
 
 
 @jit
-def _gram_factor(J):
-    """L (m, m) lower triangular with L L^T = J^T J, and whether J has full column rank to
+def _gram_factor(J, L):
+    """L (m, m) <- lower triangular with L L^T = J^T J; whether J has full column rank to
     rounding: every pivot above m eps times the Gram matrix's largest diagonal entry (its
     smallest eigenvalue against its largest, as numpy's rank test reads a matrix)."""
     n, m = J.shape
-    L = np.zeros((m, m))
+    L[:] = 0.0
     tiny = 0.0
     for i in range(m):
         for j in range(i + 1):
@@ -79,13 +78,13 @@ def _gram_factor(J):
         for k in range(j):
             L[j, j] -= L[j, k] * L[j, k]
         if not L[j, j] > tiny:  # NaN too
-            return L, False
+            return False
         L[j, j] = np.sqrt(L[j, j])
         for i in range(j + 1, m):
             for k in range(j):
                 L[i, j] -= L[i, k] * L[j, k]
             L[i, j] /= L[j, j]
-    return L, True
+    return True
 
 
 @jit
@@ -119,7 +118,8 @@ def pinv_mv(J, x, u):
     """u = J+ x (m,), the least-squares input of J u = x: (J^T J)^-1 J^T x by Cholesky,
     without forming J+; NaN where J is rank-deficient."""
     n, m = J.shape
-    L, full_rank = _gram_factor(J)
+    L = scratch((m, m))
+    full_rank = _gram_factor(J, L)
     for i in range(m):  # J^T x
         u[i] = 0.0
         for r in range(n):
@@ -133,7 +133,9 @@ def pinv_mv(J, x, u):
 @kernel("void(f8[:, :], f8[:, :])", "(n,m)->(m,n)")
 def left_pinv(J, out):
     """J+ = (J^T J)^-1 J^T (m, n), the left pseudoinverse; NaN where J is rank-deficient."""
-    L, full_rank = _gram_factor(J)
+    m = J.shape[1]
+    L = scratch((m, m))
+    full_rank = _gram_factor(J, L)
     if not full_rank:
         out[:] = np.nan
         return
@@ -146,12 +148,13 @@ def left_pinv(J, out):
 def range_projector(J, P):
     """P = J J+ (n, n), the orthogonal projector onto range(J); NaN where J is
     rank-deficient."""
-    n = J.shape[0]
-    L, full_rank = _gram_factor(J)
+    n, m = J.shape
+    L = scratch((m, m))
+    full_rank = _gram_factor(J, L)
     if not full_rank:
         P[:] = np.nan
         return
-    z = np.empty(J.shape[1])
+    z = scratch(m)
     for r in range(n):
         z[:] = J[r]
         _gram_solve(L, z)  # column r of J+: (J^T J)^-1 j_r
@@ -182,14 +185,16 @@ def null_direction(J, t):
     n - 1: I - J J+ = t t^T, so t is that projector's largest column, normalised. Its sign is
     arbitrary; the laws are built so that it does not matter. NaN where J is singular."""
     n, m = J.shape
-    L, full_rank = _gram_factor(J)
+    L = scratch((m, m))
+    full_rank = _gram_factor(J, L)
     if m != n - 1 or not full_rank:  # no one null direction (the laws check the shapes)
         t[:] = np.nan
         return
     # The diagonal of I - P is 1 - |L^-1 j_r|^2 (j_r row r of J), a projector's column
     # norms squared: the largest column is picked from n triangular solves, then formed as
     # e_r - J (J^T J)^-1 j_r, without forming P.
-    Y = J.T.copy()
+    Y = scratch((m, n))
+    Y[:] = J.T
     best, pick = -np.inf, 0
     for r in range(n):
         _forward(L, Y[:, r])
@@ -213,13 +218,27 @@ def _swap_rows(A, i, j):
 
 
 @jit
-def _det(A):
-    """det A for one square A, by Gaussian elimination with partial pivoting."""
-    k = A.shape[0]
-    U = A.copy()
+def _pivot(U, j):
+    """The row i >= j of U's largest |U[i, j]|, the first of equals (the first NaN, if
+    any), as np.argmax picks it."""
+    pivot, best = j, abs(U[j, j])
+    for i in range(j, U.shape[0]):
+        size = abs(U[i, j])
+        if np.isnan(size):
+            return i
+        if size > best:
+            pivot, best = i, size
+    return pivot
+
+
+@jit
+def _det(U):
+    """det U for one square U, by Gaussian elimination with partial pivoting, which
+    overwrites U."""
+    k = U.shape[0]
     det = 1.0
     for j in range(k):
-        pivot = j + np.argmax(np.abs(U[j:, j]))
+        pivot = _pivot(U, j)
         if pivot != j:
             _swap_rows(U, j, pivot)
             det = -det
@@ -237,7 +256,7 @@ def _det(A):
 def det_with(J, t, d):
     """det [J | t] for J (n, n - 1) and t (n,)."""
     n, m = J.shape
-    A = np.empty((n, m + 1))
+    A = scratch((n, m + 1))
     A[:, :m] = J
     A[:, m] = t
     d[0] = _det(A) if m == n - 1 else np.nan
@@ -248,11 +267,17 @@ def solve(A, Y, X):
     """X = A^-1 Y (k, p), by Gaussian elimination with partial pivoting; NaN where A is
     singular to rounding: a pivot at or below k eps times A's largest entry."""
     k = A.shape[0]
-    U = A.copy()
+    U = scratch((k, k))
+    U[:] = A
     X[:] = Y
-    scale = np.max(np.abs(A))
+    scale = 0.0  # A's largest |entry|, NaN if any is (as np.max)
+    for i in range(k):
+        for c in range(k):
+            size = abs(A[i, c])
+            if np.isnan(size) or size > scale:
+                scale = size
     for j in range(k):
-        pivot = j + np.argmax(np.abs(U[j:, j]))
+        pivot = _pivot(U, j)
         if not np.abs(U[pivot, j]) > k * EPS * scale:  # NaN too
             X[:] = np.nan
             return

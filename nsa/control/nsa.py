@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from nsa.compiled import jit, kernel
+from nsa.compiled import jit, kernel, scratch
 from nsa.control.base import Controller
 from nsa.control.linalg import (
     OCTONION,
@@ -147,38 +147,70 @@ def skew_direction(lam, t, J, omega, d):
     (lambda x t) / |lambda x t| exactly. s makes the direction flip with t as lambda x t
     does, so that the orientation factor keeps the command independent of t's sign.
     """
-    det = np.empty(1)
+    m = J.shape[1]
+    det, g, h = scratch(1), scratch(m), scratch(m)
     det_with(J, t, det)
-    d[:] = np.sign(det[0]) * matvec(J, matvec(omega, tmatvec(J, lam)))
+    tmatvec(J, lam, g)  # J^T lambda
+    matvec(omega, g, h)
+    matvec(J, h, d)
+    for i in range(len(d)):
+        d[i] *= np.sign(det[0])
 
 
 @jit
-def paired_columns(J, omega):
-    """J_p (n, k): J's columns of the inputs Omega pairs (those outside ker Omega)."""
-    keep = np.array([np.any(omega[:, i] != 0.0) for i in range(omega.shape[1])])
-    return np.ascontiguousarray(J[:, keep])
+def paired(omega, i):
+    """Whether Omega pairs input i (its column is not zero: i is outside ker Omega)."""
+    for r in range(omega.shape[0]):
+        if omega[r, i] != 0.0:
+            return True
+    return False
+
+
+@jit
+def paired_count(omega):
+    """How many inputs Omega pairs."""
+    count = 0
+    for i in range(omega.shape[1]):
+        count += paired(omega, i)
+    return count
+
+
+@jit
+def paired_columns(J, omega, Jp):
+    """Jp (n, k) <- J's columns of the k inputs Omega pairs, in order."""
+    c = 0
+    for i in range(J.shape[1]):
+        if paired(omega, i):
+            Jp[:, c] = J[:, i]
+            c += 1
 
 
 @kernel("void(f8[:, :], f8[:, :], f8[:, :])", "(n,m),(m,m)->(n,n)")
 def paired_projector(J, omega, Q):
     """Q (n, n), the projector onto range(S) = J range(Omega), the span of J's columns for
     the paired inputs."""
-    range_projector(paired_columns(J, omega), Q)
+    Jp = scratch((J.shape[0], paired_count(omega)))
+    paired_columns(J, omega, Jp)
+    range_projector(Jp, Q)
 
 
 @jit
-def escape_direction(P, lam_range):
-    """A unit vector (n,) in range(P) and orthogonal to lam_range = P lambda, for the escape
+def escape_direction(P, lam_range, out):
+    """out (n,) <- a unit vector in range(P) and orthogonal to lam_range = P lambda, for the escape
     switch: the largest column of P less the line of P lambda, so `lambda^T P w = 0` holds
     exactly, inside the whole escape cone and not only at lambda || t. It comes from
     projectors alone, so no SVD sign enters it. P is the projector onto range(J), or, for
     the skew form with unpaired inputs, onto range(S) inside it (`paired_projector`), whose
     columns are orthogonal to P lambda too, so that the escape moves lambda where S acts."""
+    n = len(lam_range)
     size = np.sqrt(inner(lam_range, lam_range))
-    p = lam_range / size if size > 0.0 else np.zeros_like(lam_range)
-    out = np.empty(len(p))
-    largest_column(P - np.outer(p, p), out)
-    return out
+    p, M = scratch(n), scratch((n, n))  # p: the unit P lambda (zero where there is none)
+    for i in range(n):
+        p[i] = lam_range[i] / size if size > 0.0 else 0.0
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = P[i, j] - p[i] * p[j]
+    largest_column(M, out)
 
 
 @kernel(
@@ -210,38 +242,46 @@ def avoidance_term(lam, t, J, orient_band, switch_angle, orientation, omega, tab
     """
     n = len(lam)
     along = inner(t, lam)
-    lam_range = np.empty(n)  # P lambda, since I - P = t t^T
+    lam_range = scratch(n)  # P lambda, since I - P = t t^T
     for i in range(n):
         lam_range[i] = lam[i] - along * t[i]
     range_norm = np.sqrt(inner(lam_range, lam_range))
     lam_norm = np.sqrt(inner(lam, lam))
-    paired = skew and not np.all(np.abs(omega).sum(axis=0) != 0.0)  # ker Omega
-    if paired:  # the part of lambda in range(S), and with its null part
-        Jp = paired_columns(J, omega)
-        v = tmatvec(Jp, lam)
-        solved = np.empty(Jp.shape[1])
+    k = paired_count(omega) if skew else J.shape[1]
+    unpaired = k < J.shape[1]  # ker Omega
+    Jp, v, solved = scratch((n, k)), scratch(k), scratch(k)
+    if unpaired:  # the part of lambda in range(S), and with its null part
+        paired_columns(J, omega, Jp)
+        tmatvec(Jp, lam, v)
         pinv_mv(Jp, lam, solved)  # (J_p^T J_p)^-1 v
         pair_norm = np.sqrt(max(inner(v, solved), 0.0))  # |Q lambda|
         reach = np.hypot(pair_norm, along)
     else:
         pair_norm, reach = range_norm, lam_norm
     if pair_norm <= np.sin(switch_angle) * reach:  # trapped: the escape
-        P = np.empty((n, n))
-        if paired:
+        P, q = scratch((n, n)), scratch(n)
+        if unpaired:
             range_projector(Jp, P)  # Q; and q = Q P lambda, unless it is rounding
-            q = matvec(P, lam_range)
+            matvec(P, lam_range, q)
             keep = np.sqrt(inner(q, q)) > PAIRED_FLAT * range_norm
-            lam_range = q if keep else np.zeros(n)
+            for i in range(n):
+                lam_range[i] = q[i] if keep else 0.0
         else:
             range_projector(J, P)
-        w[:] = reach * escape_direction(P, lam_range)  # at the goal, or no null part: zero
+        escape_direction(P, lam_range, w)
+        for i in range(n):
+            w[i] *= reach  # at the goal, or no null part: zero
         return
     orient = orientation * min(max(along / (orient_band * lam_norm), -1.0), 1.0)
-    d = np.empty(n)
+    d = scratch(n)
     if skew:
         skew_direction(lam, t, J, omega, d)
         d_norm = np.sqrt(inner(d, d))
-        if not d_norm > SKEW_FLAT * np.sum(J * J) * lam_norm:  # rounding: no direction
+        J_size = 0.0  # |J|^2, Frobenius
+        for i in range(n):
+            for j in range(J.shape[1]):
+                J_size += J[i, j] * J[i, j]
+        if not d_norm > SKEW_FLAT * J_size * lam_norm:  # rounding: no direction
             w[:] = 0.0
             return
     else:
@@ -257,7 +297,8 @@ def range_slide(J, lam, grad_W, slide):
     ranges of the joints the inputs move (grad_W its gradient in u), along the level set
     of V. lambda^T J u = (J^T lambda)^T u = 0, so it leaves Vdot as it is, and Wdot gains
     -|projected grad_W|^2 <= 0 (docs/method.md, "The tailed robot's joint ranges")."""
-    g = tmatvec(J, lam)  # the only direction that changes V
+    g = scratch(len(grad_W))
+    tmatvec(J, lam, g)  # the only direction that changes V
     gg = inner(g, g)
     along = inner(g, grad_W) / gg if gg > 0.0 else 0.0
     for i in range(len(g)):
@@ -272,7 +313,7 @@ def nsa_rate(e, J, f, K, kK, kN, orient_band, switch_angle, orientation, omega, 
     """r = kK lambda + kN gamma w - f (n,), lambda = K e: the state rate NSA asks J u to
     make. NSA commands J+ r; NSA-QP tracks r through J under the limits."""
     n = len(e)
-    lam, t = np.empty(n), np.empty(n)
+    lam, t = scratch(n), scratch(n)
     for i in range(n):
         lam[i] = K[i] * e[i]
     null_direction(J, t)
@@ -306,14 +347,16 @@ def nsa_command(
     """u = J+ r (m,), r NSA's state rate (`nsa_rate`), plus, with a `range_gain`, the
     range slide (`range_slide`) of the barrier gradient grad_W (zero where the inputs move
     no joint whose range the commands must keep)."""
-    r = np.empty(len(e))
+    r = scratch(len(e))
     nsa_rate(e, J, f, K, kK, kN, orient_band, switch_angle, orientation, omega, table, skew, r)
     pinv_mv(J, r, u)
     if range_gain > 0.0:
-        lam, slide = np.empty(len(e)), np.empty(len(u))
+        lam, slide, grad = scratch(len(e)), scratch(len(u)), scratch(len(u))
         for i in range(len(e)):
             lam[i] = K[i] * e[i]
-        range_slide(J, lam, range_gain * grad_W, slide)
+        for i in range(len(u)):
+            grad[i] = range_gain * grad_W[i]
+        range_slide(J, lam, grad, slide)
         for i in range(len(u)):
             u[i] += slide[i]
 
