@@ -118,7 +118,11 @@ def _rows(x, bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _limit(ctrl, ctrlrange, held, keep) -> tuple[np.ndarray, np.ndarray]:
-    ctrl, lo, hi = _rows(ctrl, ctrlrange)
+    return _limit_in(*_rows(ctrl, ctrlrange), held, keep)
+
+
+def _limit_in(ctrl, lo, hi, held, keep) -> tuple[np.ndarray, np.ndarray]:
+    """`_limit` of the rows `_rows` gives."""
     held = np.ascontiguousarray(np.broadcast_to(held, ctrl.shape), dtype=float)
     out, changed = np.empty_like(ctrl), np.empty(len(ctrl), dtype=bool)
     _limit_rows(ctrl, lo, hi, held, keep, out, changed)
@@ -180,13 +184,14 @@ def limit_command(
     alone, whatever points share its batch."""
     if limiting == "clip":
         return np.clip(command, ctrlrange[..., 0], ctrlrange[..., 1])
+    rows = _rows(command, ctrlrange)
     out = np.empty(len(command), dtype=bool)
-    _outside_rows(*_rows(command, ctrlrange), out)
+    _outside_rows(*rows, out)
     if not out.any():
         return command
     # -J+ f is zero where f is: c alone is then the same held part, without the solve
     held = bmv(G, pinv_mv.batch(J, -f)) + c if f.any() else c
-    return limit_with_drift(command, held, ctrlrange)[0]
+    return _limit_in(*rows, held, np.ones(len(command), dtype=bool))[0]
 
 
 @jit

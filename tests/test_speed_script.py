@@ -183,3 +183,27 @@ def test_the_whole_job_script_times_the_job_against_its_replay(tmp_path):
         assert all(math.isfinite(v) and v > 0 for v in stats.values())
     assert all(r["median"] == 1.0 for r in row["ratios_to_first"].values())
     assert "whole / replay" in proc.stdout and "closed loops" in proc.stdout
+
+
+def test_the_loop_parts_script_splits_the_closed_loop(tmp_path):
+    """speed/loop_parts.py on this tree, 4 random starts: per controller, physics, law and
+    bookkeeping are each positive and add up to the closed loop, and replay is timed."""
+    out = tmp_path / "parts.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "speed" / "loop_parts.py"), "--repeats", "1"]
+        + ["--json", str(out), "--", "unicycle", "--grid", "--horizon", "0.02"]
+        + ["--samples", "4", "--seed", "0"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    (tree,) = json.loads(out.read_text())["trees"].values()
+    assert set(tree) == {"ikc", "nsa"}
+    for row in tree.values():
+        s = {k: v["median"] for k, v in row["seconds"].items()}
+        assert set(s) == {"rollout", "physics", "law", "bookkeeping", "replay"}
+        assert all(v > 0 for v in s.values()), s
+        assert math.isclose(s["physics"] + s["law"] + s["bookkeeping"], s["rollout"])
+    assert "bookkeeping" in proc.stdout
