@@ -57,30 +57,23 @@ def serve(argv: list[str]) -> None:
             clock["physics"] += time.perf_counter() - start
 
     mujoco.batch.Batch.step = timed_step
-    built, timed, depth = bench.build_controllers, set(), [0]
+    # The controllers' classes' `command` timed (each closed loop builds its controller
+    # afresh, of these classes); a command that calls another's, as NSA-QP calls NSA's,
+    # counts once.
+    depth = [0]
+    for cls in {type(c) for c in bench.build_controllers().values()}:
 
-    def timed_controllers():
-        """The job's controllers, their classes' `command` timed (once per class; a command
-        that calls another's, as NSA-QP calls NSA's, counts once)."""
-        out = built()
-        for cls in {type(c) for c in out.values()} - timed:
-            command = cls.command
+        def timed_command(self, *a, _command=cls.command, **k):
+            depth[0] += 1
+            start = time.perf_counter()
+            try:
+                return _command(self, *a, **k)
+            finally:
+                depth[0] -= 1
+                if not depth[0]:
+                    clock["law"] += time.perf_counter() - start
 
-            def timed_command(self, *a, _command=command, **k):
-                depth[0] += 1
-                start = time.perf_counter()
-                try:
-                    return _command(self, *a, **k)
-                finally:
-                    depth[0] -= 1
-                    if not depth[0]:
-                        clock["law"] += time.perf_counter() - start
-
-            cls.command = timed_command
-            timed.add(cls)
-        return out
-
-    bench.build_controllers = timed_controllers
+        cls.command = timed_command
     print(json.dumps({"controllers": list(tapes)}), flush=True)
     for line in sys.stdin:
         if not line.strip():
@@ -115,7 +108,8 @@ def main() -> None:
         procs[tree] = subprocess.Popen(
             cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, text=True
         )
-        json.loads(procs[tree].stdout.readline())
+        if not procs[tree].stdout.readline():
+            raise SystemExit(f"{tree}: the timing process ended (exit {procs[tree].wait()})")
     rounds = {tree: {} for tree in trees}
     for round_ in range(args.repeats + 1):  # round 0: the untimed warm-up
         for tree, proc in procs.items():
