@@ -7,7 +7,7 @@ import argparse
 import tomllib
 from pathlib import Path
 
-from nsa.control import controller_class, controller_label
+from nsa.control import controller_class
 from nsa.errors import ControllerError, UsageError
 from nsa.grid import Axis
 from nsa.sensing import Sensing
@@ -144,7 +144,8 @@ def plugin_controllers(args: argparse.Namespace) -> dict[str, dict]:
             raise ControllerError(f"{args.gains}: not valid TOML: {err}") from None
     settings.update(assignments(args.gain, "--gain", gain_value))
     settings.pop("type", None)  # the type is the --controller path
-    return {controller_label(controller_class(plugin)): {"type": plugin, **settings}}
+    # a plug-in runs under its `name` (by default its class name, lower case)
+    return {controller_class(plugin).name: {"type": plugin, **settings}}
 
 
 def configure(args: argparse.Namespace) -> tuple[System, Benchmark, Path]:

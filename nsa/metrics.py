@@ -21,10 +21,14 @@ decays to zero reaches its tolerance, the time it converges. docs/method.md, "De
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from nsa.compiled import jit
+
+if TYPE_CHECKING:
+    from nsa.systems import System
 
 FINAL_WINDOW = 0.25  # the last quarter of the horizon: where Delta is measured
 NEIGHBOURHOOD_FACTOR = 2.0  # reached: within this many times Delta (or the tolerance)
@@ -322,3 +326,15 @@ def _optional(records: dict[str, np.ndarray], alive: np.ndarray) -> dict:
             "points": int((stop > 0).sum()),
         }
     return out
+
+
+def null_line_distance(system: System, target: np.ndarray, final_state: np.ndarray):
+    """How far the final states (file units) lie from the system's null-space line."""
+    line = system.null_space_line(target)
+    if line is None:
+        return None
+    point, direction = line
+    d = final_state[:, list(system.plane)] - point
+    dist = np.abs(d[:, 0] * direction[1] - d[:, 1] * direction[0])
+    dist = dist[np.isfinite(dist)]
+    return {"median": float(np.median(dist)), "max": float(dist.max())} if dist.size else None

@@ -19,7 +19,7 @@ from nsa import ceiling as ceilings
 from nsa import provenance
 from nsa.errors import ResourceError
 from nsa.marginal import grid_scale, perturbed
-from nsa.metrics import summarize
+from nsa.metrics import null_line_distance, summarize
 from nsa.rollout import Episode, Rollout, run_episode
 from nsa.spec import Benchmark, benchmark_from_dict
 from nsa.systems import System, get_system, system_ref
@@ -117,18 +117,6 @@ def check_memory(points: int, controllers: int, record_mb: float) -> None:
             f"{need / 1024:,.1f} GB; this machine has {have / 1024:,.1f} GB available: "
             "fewer points (--size, --samples, --axis) or controllers (--controllers)"
         )
-
-
-def null_line_distance(system: System, target: np.ndarray, final_state: np.ndarray):
-    """How far the final states (file units) lie from the system's null-space line."""
-    line = system.null_space_line(target)
-    if line is None:
-        return None
-    point, direction = line
-    d = final_state[:, list(system.plane)] - point
-    dist = np.abs(d[:, 0] * direction[1] - d[:, 1] * direction[0])
-    dist = dist[np.isfinite(dist)]
-    return {"median": float(np.median(dist)), "max": float(dist.max())} if dist.size else None
 
 
 def marginal_points(system: System, bench: Benchmark, records: dict) -> dict | None:

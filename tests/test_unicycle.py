@@ -7,9 +7,9 @@ import pytest
 
 from nsa.actuators import ForceEnvelope
 from nsa.limits import limit_controls
+from nsa.metrics import null_line_distance
 from nsa.rollout import rollout
 from nsa.spec import default_benchmark
-from nsa.sweep import null_line_distance
 from nsa.systems import Unicycle, get_system, single
 
 TARGET = np.array([0.0, 0.0, np.pi / 3])

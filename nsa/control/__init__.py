@@ -43,11 +43,6 @@ def controller_class(kind: str) -> type[BaseController]:
     return cls
 
 
-def controller_label(cls: type[BaseController]) -> str:
-    """The label a plug-in runs under: its `name` (by default its class name, lower case)."""
-    return cls.name
-
-
 __all__ = [
     "Aicardi",
     "Astolfi",
@@ -61,5 +56,4 @@ __all__ = [
     "NSAQP",
     "Passive",
     "controller_class",
-    "controller_label",
 ]
