@@ -1,11 +1,10 @@
 """The command line: a small sweep end to end, and bad input rejected in one line."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from conftest import run_bench
 
 from nsa import bench
 from nsa.report import MAX_DRAWN_RUNS, drawn_runs
@@ -16,10 +15,7 @@ TINY = ["unicycle", "--grid", "--size", "2", "--quiet"]
 SMALL = [*TINY, "--horizon", "0.2"]
 
 
-def run_cli(*args, **kwargs):
-    return subprocess.run(
-        [sys.executable, "-m", "nsa.bench", *args], capture_output=True, text=True, **kwargs
-    )
+run_cli = run_bench
 
 
 def test_small_sweep_writes_results(tmp_path):

@@ -3,14 +3,13 @@ written, and every way a plug-in can fail (bad path, wrong shape, raising, finit
 nowhere)."""
 
 import json
-import os
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_bench
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "controllers.md"
@@ -62,12 +61,8 @@ def plugins(tmp_path):
 
 
 def bench(folder, *args):
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(folder), str(ROOT)])}
-    return subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "nsa.bench",
+    return run_bench(
+        *[
             "unicycle",
             "--grid",
             "--size",
@@ -83,10 +78,8 @@ def bench(folder, *args):
             str(folder / "out"),
             *args,
         ],
-        capture_output=True,
-        text=True,
         cwd=folder,
-        env=env,
+        path=[folder, ROOT],
         timeout=300,
     )
 
@@ -157,12 +150,8 @@ def test_gains_from_a_file_and_a_type_path_in_a_benchmark_file(plugins):
         '\n[controllers.damped]\ntype = "my_controllers:DampedIK"\nK = [1.0, 1.0, 1.0]\n'
     )
     (plugins / "spec.toml").write_text(spec)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugins), str(ROOT)])}
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "nsa.bench",
+    proc = run_bench(
+        *[
             "unicycle",
             "--spec",
             str(plugins / "spec.toml"),
@@ -179,9 +168,7 @@ def test_gains_from_a_file_and_a_type_path_in_a_benchmark_file(plugins):
             "--out",
             str(plugins / "out"),
         ],
-        capture_output=True,
-        text=True,
-        env=env,
+        path=[plugins, ROOT],
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr

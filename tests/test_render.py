@@ -6,24 +6,19 @@ environment and not by whatever imported mujoco first in this test process.
 
 from __future__ import annotations
 
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_python
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(*args: str, gl: str | None = "egl", timeout: float = 120):
-    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
-    if gl is not None:
-        env["MUJOCO_GL"] = gl
-    return subprocess.run(
-        [sys.executable, *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
-    )
+    """python ARGS from the repository's root, with MUJOCO_GL=gl (None: unset)."""
+    return run_python(*args, cwd=ROOT, env={"MUJOCO_GL": gl}, timeout=timeout)
 
 
 @pytest.fixture(scope="module")

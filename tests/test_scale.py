@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_bench
 
 from nsa import bench, results
 from nsa.backends import Backend
@@ -63,15 +64,7 @@ def run(out, *extra):
 
 
 def run_cli(out, *extra, fault=None):
-    env = {k: v for k, v in os.environ.items() if k != "NSA_FAULT"}
-    if fault:
-        env["NSA_FAULT"] = fault
-    return subprocess.run(
-        [sys.executable, "-m", "nsa.bench", *SWEEP, "--out", str(out), *extra],
-        capture_output=True,
-        text=True,
-        env=env,
-    )
+    return run_bench(*SWEEP, "--out", out, *extra, env={"NSA_FAULT": fault or None})
 
 
 def manifest(out):
@@ -144,13 +137,11 @@ def test_a_killed_sweep_resumes_from_its_folder_alone(tmp_path, reference):
     option given anyway must be the first run's; how this run executes may change."""
     died = run_cli(tmp_path, "--chunk-size", "3", fault="nsa.3-6:exit")
     assert died.returncode == 70, died.stderr
-    again = [sys.executable, "-m", "nsa.bench", "--resume", str(tmp_path)]
-    proc = subprocess.run([*again, "--horizon", "0.2"], capture_output=True, text=True)
+    again = ["--resume", tmp_path]
+    proc = run_bench(*again, "--horizon", "0.2")
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "--horizon 0.2 differs from the sweep's first run (0.3)" in proc.stderr
-    proc = subprocess.run(
-        [*again, "--workers", "2", "--horizon", "0.3"], capture_output=True, text=True
-    )
+    proc = run_bench(*again, "--workers", "2", "--horizon", "0.3")
     assert proc.returncode == 0, proc.stderr
     assert "6 chunks: 4 finished before, 2 run, 0 retried, 0 failed" in proc.stdout
     same(outcome(tmp_path), reference)
@@ -281,12 +272,7 @@ def test_half_written_result_files_are_recomputed(tmp_path, reference):
 
 def test_resume_refuses_another_sweeps_folder(tmp_path):
     assert run(tmp_path) == 0
-    proc = subprocess.run(
-        [sys.executable, "-m", "nsa.bench", *SWEEP, "--horizon", "0.2"]
-        + ["--resume", str(tmp_path)],
-        capture_output=True,
-        text=True,
-    )
+    proc = run_bench(*SWEEP, "--horizon", "0.2", "--resume", tmp_path)
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
     assert "--horizon 0.2 differs from the sweep's first run (0.3)" in proc.stderr

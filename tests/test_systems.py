@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_python
 
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
@@ -251,11 +251,8 @@ def toy(tmp_path_factory):
 
 
 def _run(toy: Path, *args: str) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(toy), os.environ.get("PYTHONPATH", "")]))
-    env.setdefault("MUJOCO_GL", "egl")
-    return subprocess.run(
-        [sys.executable, *args], cwd=toy, env=env, capture_output=True, text=True, timeout=300
-    )
+    gl = {} if "MUJOCO_GL" in os.environ else {"MUJOCO_GL": "egl"}
+    return run_python(*args, cwd=toy, path=[toy], env=gl, timeout=300)
 
 
 def test_a_toy_system_conforms(toy, monkeypatch):

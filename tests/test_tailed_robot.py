@@ -1,13 +1,11 @@
 """The tailed robot as a benchmark system: J and f against MuJoCo, the SO(3) error, the
 tail's range kept by the commands, touchdown scoring, and bad input refused in one line."""
 
-import subprocess
-import sys
-
 import mujoco
 import mujoco.batch
 import numpy as np
 import pytest
+from conftest import run_bench
 
 from nsa.control import NSA, Passive
 from nsa.limits import limit_controls
@@ -385,9 +383,7 @@ def test_default_hooks_change_nothing():
 
 
 def run_cli(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "nsa.bench", "tailed_robot", *args], capture_output=True, text=True
-    )
+    return run_bench("tailed_robot", *args)
 
 
 @pytest.mark.parametrize(
