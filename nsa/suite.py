@@ -44,7 +44,7 @@ from nsa.gl import import_mujoco
 from nsa.grid import Axis
 from nsa.limits import limit_command
 from nsa.spec import Benchmark, benchmark_files, benchmark_path, load_benchmark
-from nsa.systems import SYSTEMS, System, get_system, single
+from nsa.systems import SYSTEMS, OneData, System, get_system
 
 mujoco = import_mujoco()  # through the guard, as everywhere in the package
 
@@ -81,7 +81,7 @@ class Physics(_Physics):
         super().after_reset()
 
 
-class SingleSim(single):
+class SingleSim(OneData):
     """One MjData seen as a batch of one, with `expand` as a Batch has it: a (1, ...) view
     of a model field, which the environment's own model makes per-simulation already (a
     system that sets the medium's velocity per simulation writes it there)."""

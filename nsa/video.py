@@ -23,7 +23,7 @@ from nsa import gl
 from nsa.control import Controller
 from nsa.rollout import rollout
 from nsa.sensing import Sensing
-from nsa.systems import System, single
+from nsa.systems import OneData, System
 
 mujoco = gl.import_mujoco()  # through the guard, which keeps why OpenGL did not load
 
@@ -156,7 +156,7 @@ def framing_camera(
 
 def _ghost(system: System, target: np.ndarray) -> mujoco.MjData:
     data = mujoco.MjData(system.model)
-    system.set_state(single(data), np.asarray(target, dtype=float)[None])
+    system.set_state(OneData(data), np.asarray(target, dtype=float)[None])
     mujoco.mj_forward(system.model, data)
     return data
 

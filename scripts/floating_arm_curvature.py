@@ -22,16 +22,16 @@ import numpy as np
 
 from nsa.control.linalg import OCTONION, left_pinv, null_direction
 from nsa.systems import get_system
-from nsa.systems.base import single
+from nsa.systems.base import OneData
 
 SYSTEM = get_system("floating_arm")()
 DATA = mujoco.MjData(SYSTEM.model)
 
 
 def jacobian(x: np.ndarray) -> np.ndarray:
-    SYSTEM.set_state(single(DATA), x[None])
+    SYSTEM.set_state(OneData(DATA), x[None])
     mujoco.mj_forward(SYSTEM.model, DATA)
-    return SYSTEM.observe(single(DATA)).J[0]
+    return SYSTEM.observe(OneData(DATA)).J[0]
 
 
 def curvature(x: np.ndarray, h: float = 1e-5):

@@ -50,7 +50,7 @@ from nsa.limits import limit_controls
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.suite import SingleSim
-from nsa.systems import get_system, single
+from nsa.systems import OneData, get_system
 
 NAIVE_POINTS = 16  # the per-simulation Python loop is slow: a subset says enough
 
@@ -189,11 +189,11 @@ def naive_loop(system, bench, controller, x0, steps):
     def run() -> float:
         for d, x in zip(datas, x0):
             mujoco.mj_resetData(m, d)
-            system.set_state(single(d), x[None])
+            system.set_state(OneData(d), x[None])
             mujoco.mj_forward(m, d)
         start = time.perf_counter()
         for d in datas:
-            view = single(d)
+            view = OneData(d)
             for _ in range(steps):
                 obs = system.observe(view)
                 u = controller.command(system.error(target, obs.x), obs.J, obs.f)

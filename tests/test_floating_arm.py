@@ -11,7 +11,7 @@ from nsa.control import NSA
 from nsa.control.linalg import null_direction
 from nsa.errors import SpecError
 from nsa.rollout import rollout
-from nsa.systems import get_system, single, so3
+from nsa.systems import OneData, get_system, so3
 
 POS = mujoco.mjtStage.mjSTAGE_POS
 INPUTS = ("shoulder_yaw", "shoulder_pitch", "elbow", "wrist", "wheel_x", "wheel_y")
@@ -48,7 +48,7 @@ def test_J_equals_the_map_from_mj_angmomMat(arm):
     cols = [m.joint(j).dofadr[0] for j in INPUTS]
     for i, x in enumerate(x0):
         d = mujoco.MjData(m)
-        arm.set_state(single(d), x[None])
+        arm.set_state(OneData(d), x[None])
         mujoco.mj_forward(m, d)
         A = np.zeros((3, m.nv))
         mujoco.mj_angmomMat(m, d, A, m.body("base").id)

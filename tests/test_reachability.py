@@ -15,7 +15,7 @@ from nsa.reachability import TWIN_DT, Budget, PathFollower, plan
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.sweep import sweep
-from nsa.systems import get_system, single
+from nsa.systems import OneData, get_system
 from nsa.systems.momentum_twin import MomentumTwin, start_momentum, start_quat
 
 
@@ -146,9 +146,9 @@ def test_the_twin_knows_where_the_tail_clears_the_floor(flight):
     data = mujoco.MjData(system.model)
     truth = []
     for x in x0:
-        system.set_state(single(data), x[None])
+        system.set_state(OneData(data), x[None])
         mujoco.mj_forward(system.model, data)
-        truth.append(system.landing_clearance(single(data))[0])
+        truth.append(system.landing_clearance(OneData(data))[0])
     np.testing.assert_allclose(clear, truth, atol=1e-4)
     assert truth[0] < -0.04 and truth[1] > 0.05
 

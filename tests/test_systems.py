@@ -16,7 +16,7 @@ from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.rollout import rollout
 from nsa.spec import DEFAULT_TAG, benchmark_files, load_benchmark
-from nsa.systems import SYSTEMS, System, get_system, single
+from nsa.systems import SYSTEMS, OneData, System, get_system
 
 mujoco = import_mujoco()
 
@@ -116,16 +116,16 @@ def check_system(cls: type[System]) -> None:
     B = len(x0)
     data = [mujoco.MjData(model) for _ in range(B)]
     for d, x in zip(data, x0):
-        system.set_state(single(d), x[None])
+        system.set_state(OneData(d), x[None])
         mujoco.mj_forward(model, d)
-        obs = system.observe(single(d))
+        obs = system.observe(OneData(d))
         assert obs.x.shape == (1, n) and obs.J.shape == (1, n, m) and obs.f.shape == (1, n)
         # set_state then observe gives the state back (angles compared wrapped)
         np.testing.assert_allclose(system.error(x[None, :n], obs.x), 0.0, atol=1e-9)
-        G, c = system.actuator_map(single(d))
+        G, c = system.actuator_map(OneData(d))
         assert G.shape == (1, model.nu, m) and c.shape == (1, model.nu)
         u = np.random.default_rng(0).normal(size=(1, m))
-        assert system.actuator_controls(u, single(d)).shape == (1, model.nu)
+        assert system.actuator_controls(u, OneData(d)).shape == (1, model.nu)
 
     check_motion(system, bench)
 

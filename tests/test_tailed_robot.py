@@ -12,7 +12,7 @@ from nsa.limits import limit_controls
 from nsa.metrics import Tracker
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
-from nsa.systems import get_system, single, so3
+from nsa.systems import OneData, get_system, so3
 from nsa.systems.base import System
 from nsa.systems.stops import RANGE_MARGIN, barrier_slope
 
@@ -70,7 +70,7 @@ def test_J_equals_the_map_from_mj_angmomMat(robot):
     tail = [m.joint(j).dofadr[0] for j in ("tail_pitch", "tail_yaw")]
     for i, x in enumerate(x0):
         d = mujoco.MjData(m)
-        robot.set_state(single(d), x[None])
+        robot.set_state(OneData(d), x[None])
         mujoco.mj_forward(m, d)
         A = np.zeros((3, m.nv))
         mujoco.mj_angmomMat(m, d, A, m.body("body").id)
@@ -248,12 +248,12 @@ def sweep_into_the_stop(robot, joint, held, command):
     data = mujoco.MjData(model)
     x0 = flight_starts(robot, [0, 0, 0, 0, 0])
     x0[0, 3 + joint] = robot.tail_range[joint, 0] + np.deg2rad(1.0)
-    robot.set_state(single(data), x0)
+    robot.set_state(OneData(data), x0)
     mujoco.mj_forward(model, data)
     qpos, dof = robot.stops.qpos[joint], model.jnt_dofadr[model.actuator_trnid[joint, 0]]
     distance, speed = [], []
     for _ in range(600):
-        ranges = robot.control_range(single(data))[0]
+        ranges = robot.control_range(OneData(data))[0]
         u = np.zeros(2)
         u[joint] = command
         data.ctrl[:] = np.clip(u, ranges[:, 0], ranges[:, 1])
@@ -294,7 +294,7 @@ def test_the_stop_rule_allows_no_more_than_the_servo_brakes(robot, held):
     model = braking_model(robot, held)
     data = mujoco.MjData(model)
     x0 = flight_starts(robot, [0, 0, 0, -89, 0])
-    robot.set_state(single(data), x0)
+    robot.set_state(OneData(data), x0)
     data.qvel[model.jnt_dofadr[model.actuator_trnid[0, 0]]] = speed[at_top]
     start = data.qpos[robot.stops.qpos[0]]
     for _ in range(300):
@@ -377,8 +377,8 @@ def test_a_scored_point_is_judged_at_its_scoring():
 def test_default_hooks_change_nothing():
     uni = get_system("unicycle")()
     d = mujoco.MjData(uni.model)
-    assert System.scored(uni, single(d)) is None and System.at_stop(uni, single(d)) is None
-    r = np.asarray(uni.control_range(single(d)))
+    assert System.scored(uni, OneData(d)) is None and System.at_stop(uni, OneData(d)) is None
+    r = np.asarray(uni.control_range(OneData(d)))
     np.testing.assert_array_equal(r[0], uni.model.actuator_ctrlrange)
 
 

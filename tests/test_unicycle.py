@@ -10,7 +10,7 @@ from nsa.limits import limit_controls
 from nsa.metrics import null_line_distance
 from nsa.rollout import rollout
 from nsa.spec import default_benchmark
-from nsa.systems import Unicycle, get_system, single
+from nsa.systems import OneData, Unicycle, get_system
 
 TARGET = np.array([0.0, 0.0, np.pi / 3])
 TOL = np.array([0.01, 1.0])
@@ -45,9 +45,9 @@ def test_geometry_and_limits_come_from_the_model(uni):
 def test_set_state_and_observe_round_trip(uni):
     d = mujoco.MjData(uni.model)
     x0 = np.array([[0.3, -1.2, 2.5]])
-    uni.set_state(single(d), x0)
+    uni.set_state(OneData(d), x0)
     mujoco.mj_forward(uni.model, d)
-    np.testing.assert_allclose(uni.observe(single(d)).x, x0, atol=1e-12)
+    np.testing.assert_allclose(uni.observe(OneData(d)).x, x0, atol=1e-12)
 
 
 @pytest.mark.parametrize("u", [(0.4, 0.0), (0.0, 1.5), (0.3, -0.8)])
@@ -55,14 +55,14 @@ def test_jacobian_matches_simulated_motion(uni, u):
     """Hold u until the wheel servos settle, then compare the state's rate of change over
     one step with J(x) u: the contact, not the code, has to make the robot a unicycle."""
     m, d = uni.model, mujoco.MjData(uni.model)
-    uni.set_state(single(d), np.array([[0.0, 0.0, 0.7]]))
+    uni.set_state(OneData(d), np.array([[0.0, 0.0, 0.7]]))
     mujoco.mj_forward(m, d)
-    d.ctrl[:] = uni.actuator_controls(np.array([u]), single(d))[0]
+    d.ctrl[:] = uni.actuator_controls(np.array([u]), OneData(d))[0]
     mujoco.mj_step(m, d, nstep=500)
-    obs = uni.observe(single(d))
+    obs = uni.observe(OneData(d))
     x_before = obs.x.copy()
     mujoco.mj_step(m, d, nstep=25)
-    x_after = uni.observe(single(d)).x
+    x_after = uni.observe(OneData(d)).x
     rate = uni.error(x_after, x_before)[0] / (25 * uni.dt)  # wrapped difference
     predicted = obs.J[0] @ np.array(u)
     np.testing.assert_allclose(rate, predicted, atol=0.03 * np.abs(u).max())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 
 from nsa.errors import UnknownSystem
-from nsa.systems.base import Measure, Observation, System, single
+from nsa.systems.base import Measure, Observation, OneData, System
 from nsa.systems.floating_arm import FloatingArm
 from nsa.systems.tailed_robot import TailedRobot
 from nsa.systems.underwater_heave import UnderwaterHeave
@@ -47,4 +47,4 @@ def system_ref(system: type[System] | System) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
 
 
-__all__ = ["Measure", "Observation", "System", "SYSTEMS", "get_system", "single", "system_ref"]
+__all__ = ["Measure", "Observation", "System", "SYSTEMS", "get_system", "OneData", "system_ref"]

@@ -76,8 +76,8 @@ def norms(e, components, scale, out):
         out[j] = scale[j] * np.sqrt(total)
 
 
-class single:  # noqa: N801 (reads as the function it stands in for)
-    """One MjData seen as a batch of one: `single(d).qpos` is `d.qpos[None]`, a live view."""
+class OneData:
+    """One MjData seen as a batch of one: `OneData(d).qpos` is `d.qpos[None]`, a live view."""
 
     def __init__(self, data: mujoco.MjData):
         self._data = data
@@ -194,7 +194,7 @@ class System:
     def observe(self, sim) -> Observation:
         """The state, J and f of every simulation of `sim`.
 
-        `sim` is a `mujoco.batch.Batch`, or `single(data)` for one MjData: both give MjData
+        `sim` is a `mujoco.batch.Batch`, or `OneData(data)` for one MjData: both give MjData
         fields as (B, ...) arrays by attribute.
         """
         raise NotImplementedError

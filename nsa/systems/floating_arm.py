@@ -26,7 +26,7 @@ import numpy as np
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.systems import so3
-from nsa.systems.base import Measure, Observation, System, single
+from nsa.systems.base import Measure, Observation, OneData, System
 from nsa.systems.momentum import FreeAttitude, bind_fields
 from nsa.systems.stops import KeepsRanges, ServoStops, servo_input_map
 
@@ -98,7 +98,7 @@ class FloatingArm(KeepsRanges, System):
     def set_state(self, sim, x0: np.ndarray) -> None:
         """The base at the origin with attitude x0[:, :3], the arm at x0[:, 3:7], at rest
         (zero momentum), wheels at angle 0."""
-        if not isinstance(sim, single):  # a Batch fills derived fields once they are bound
+        if not isinstance(sim, OneData):  # a Batch fills derived fields once they are bound
             bind_fields(sim)
         x0 = np.atleast_2d(x0)
         q = sim.qpos

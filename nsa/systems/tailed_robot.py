@@ -38,7 +38,7 @@ import numpy as np
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.systems import so3
-from nsa.systems.base import Measure, Observation, System, single
+from nsa.systems.base import Measure, Observation, OneData, System
 from nsa.systems.momentum import FreeAttitude, bind_fields
 from nsa.systems.stops import KeepsRanges, ServoStops, servo_input_map
 
@@ -131,7 +131,7 @@ class TailedRobot(KeepsRanges, System):
         return x0[:, self.n :]
 
     def set_state(self, sim, x0: np.ndarray) -> None:
-        if not isinstance(sim, single):  # a Batch fills derived fields once they are bound
+        if not isinstance(sim, OneData):  # a Batch fills derived fields once they are bound
             bind_fields(sim)
             sim.bind("ncon")
             sim.bind("geom_xpos")
