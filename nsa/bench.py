@@ -236,11 +236,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"nsa.bench: error: {err}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - start
-    rollouts, initial, st = outcome.rollouts, outcome.initial, outcome.stats
+    rollouts, initial, stats = outcome.rollouts, outcome.initial, outcome.stats
     print(
-        f"{st['chunks']} chunks: {st['reused']} finished before, {st['ran']} run, "
-        f"{st['retried']} retried, {st['failed']} failed, {st['corrupt']} unreadable "
-        f"result files recomputed, {st['stale_removed']} stale temporary files removed"
+        f"{stats['chunks']} chunks: {stats['reused']} finished before, {stats['ran']} run, "
+        f"{stats['retried']} retried, {stats['failed']} failed, {stats['corrupt']} unreadable "
+        f"result files recomputed, {stats['stale_removed']} stale temporary files removed"
     )
     for cid, error in outcome.failed.items():
         print(f"nsa.bench: error: chunk {cid} failed: {error}", file=sys.stderr)

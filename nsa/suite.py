@@ -212,10 +212,12 @@ class Stabilize(control.Task):
         """The actuator controls of input u (m,), as the runner makes them: G u + c, then
         into the admissible range (`control_range`): clipped per actuator ("clip"), or
         scaled, as a whole without drift and with the drift's cancellation kept with it."""
-        o = {k: np.asarray(v)[None] for k, v in observation.items()}
-        G, c = o["input_map"], o["input_offset"]
+        batch = {k: np.asarray(v)[None] for k, v in observation.items()}  # one point
+        G, c = batch["input_map"], batch["input_offset"]
         ctrl = bmv(G, np.asarray(u, dtype=float)[None]) + c
-        return limit_command(ctrl, o["control_range"], limiting, G, c, o["jacobian"], o["drift"])[0]
+        return limit_command(
+            ctrl, batch["control_range"], limiting, G, c, batch["jacobian"], batch["drift"]
+        )[0]
 
 
 def tasks(system_name: str) -> tuple[str, ...]:

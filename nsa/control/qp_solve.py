@@ -96,26 +96,26 @@ def solve_full(
         scale = np.where(zero_row, 0.0, 1.0 / (row_norm * (1.0 + u0_norm)[:, None]))
     vq2 = np.einsum("bmp,bmp->bp", V, V)  # |v_i|^2 = (A H^-1 A^T)_ii
 
-    st = _State.cold(V, s0, min(m, p))
+    state = _State.cold(V, s0, min(m, p))
     if warm is not None:
         warm = np.broadcast_to(np.asarray(warm, bool), (B, p))
         hot = np.flatnonzero(warm.any(axis=-1))  # only these pay for the warm start
         if hot.size:
-            st.set(hot, _State.warm(V[hot], s0[hot], warm[hot], min(m, p), dep_tol))
+            state.set(hot, _State.warm(V[hot], s0[hot], warm[hot], min(m, p), dep_tol))
 
     status = np.full(B, Status.MAX_ITER, dtype=np.int8)
     lam = np.zeros((B, p))
     active = np.zeros((B, p), bool)
     # Only points that violate a constraint at their start enter the loop.
-    todo = np.any(~st.active & (st.s * scale > feas_tol), axis=-1)
+    todo = np.any(~state.active & (state.s * scale > feas_tol), axis=-1)
     if warm is not None:  # the points that leave now are either cold (lambda = 0) or warm
-        lam[:], active[:] = st.outputs()
+        lam[:], active[:] = state.outputs()
     status[~todo] = Status.SOLVED
     it = 0
     if todo.any():
         idx = np.flatnonzero(todo)
         it = _dual_loop(
-            st.take(idx),
+            state.take(idx),
             s0[idx],
             scale[idx],
             vq2[idx],
@@ -158,7 +158,7 @@ class _State:
         S), then lambda_W = S s0_W; kept only where lambda_W >= 0, the set still
         independent and no larger than k; cold elsewhere."""
         n, _, p = V.shape
-        st = cls.cold(V, s0, k)
+        state = cls.cold(V, s0, k)
         count = warm.sum(axis=-1)
         ok = count <= k
         order = np.argsort(~warm, axis=-1, kind="stable")[:, :k]  # warm indices first
@@ -166,23 +166,23 @@ class _State:
         for j in range(min(int(count.max(initial=0)), k)):
             has = ok & (count > j)
             q = np.where(has, order[:, j], p)
-            r, z, sigma, vq2 = st.direction(np.where(has, q, 0))
+            r, z, sigma, vq2 = state.direction(np.where(has, q, 0))
             good = sigma > dep_tol * vq2
             ok &= good | ~has
             add = has & good
             w = r
             w[rows, j] = -1.0
             c = np.where(add, 1.0 / np.where(add, sigma, 1.0), 0.0)
-            st.S += (c[:, None] * w)[:, :, None] * w[:, None, :]
-            st.slot[add, j] = q[add]
-        st.lam = _mv(st.S, st.gather(s0))
-        ok &= np.all(st.lam >= 0.0, axis=-1)
-        st.S[~ok] = 0.0
-        st.lam[~ok] = 0.0
-        st.slot[~ok] = p
-        st.active = warm & ok[:, None]
-        st.s = s0 - st.slope_times(st.lam)
-        return st
+            state.S += (c[:, None] * w)[:, :, None] * w[:, None, :]
+            state.slot[add, j] = q[add]
+        state.lam = _mv(state.S, state.gather(s0))
+        ok &= np.all(state.lam >= 0.0, axis=-1)
+        state.S[~ok] = 0.0
+        state.lam[~ok] = 0.0
+        state.slot[~ok] = p
+        state.active = warm & ok[:, None]
+        state.s = s0 - state.slope_times(state.lam)
+        return state
 
     @property
     def used(self):
@@ -237,7 +237,7 @@ class _State:
 
 
 def _dual_loop(
-    st, s0, scale, vq2, idx, lam_out, active_out, status, feas_tol, max_iter, dep_tol
+    state, s0, scale, vq2, idx, lam_out, active_out, status, feas_tol, max_iter, dep_tol
 ) -> int:
     """Goldfarb-Idnani iterations on the points `idx`; writes their results into the
     outputs and `status`. Finished points stay in the arrays with zero steps (cheaper than
@@ -253,7 +253,7 @@ def _dual_loop(
 
     def flush(sel):
         """Refine and write out the points `sel` of the current arrays."""
-        f = st.take(sel)
+        f = state.take(sel)
         # One refinement of the multipliers on the final working set: the rank-one
         # updates of S leave KKT residuals ~1e-11; this takes them to ~1e-13.
         res = f.gather(s0[sel] - f.slope_times(f.lam))
@@ -263,18 +263,18 @@ def _dual_loop(
     while it < max_iter:
         it += 1
         pick = (q < 0) & ~finished
-        viol = np.where(st.active, -np.inf, st.s * scale)
+        viol = np.where(state.active, -np.inf, state.s * scale)
         best = np.argmax(viol, axis=-1)
         feasible = pick & (viol[rows, best] <= feas_tol)
         q = np.where(pick, best, q)
 
-        r, z, sigma, _ = st.direction(np.maximum(q, 0))
-        free = np.argmax(st.slot, axis=-1)  # an empty slot (index p), if any
-        independent = (sigma > dep_tol * vq2[rows, q]) & (st.slot[rows, free] == p)
+        r, z, sigma, _ = state.direction(np.maximum(q, 0))
+        free = np.argmax(state.slot, axis=-1)  # an empty slot (index p), if any
+        independent = (sigma > dep_tol * vq2[rows, q]) & (state.slot[rows, free] == p)
         # Full step: q's slack reaches zero. Partial step: an active multiplier does.
-        t_full = np.where(independent, st.s[rows, q] / np.where(independent, sigma, 1.0), np.inf)
-        shrinking = (st.slot < p) & (r > 0.0)  # empty slots' r is only round-off
-        ratio = np.where(shrinking, st.lam / np.where(shrinking, r, 1.0), np.inf)
+        t_full = np.where(independent, state.s[rows, q] / np.where(independent, sigma, 1.0), np.inf)
+        shrinking = (state.slot < p) & (r > 0.0)  # empty slots' r is only round-off
+        ratio = np.where(shrinking, state.lam / np.where(shrinking, r, 1.0), np.inf)
         j = np.argmin(ratio, axis=-1)
         t_part = ratio[rows, j]
         infeasible = ~feasible & ~finished & (t_full == np.inf) & (t_part == np.inf)
@@ -284,29 +284,29 @@ def _dual_loop(
         drop = (t_full > t_part) & ~finished
         t = np.where(finished, 0.0, np.minimum(t_full, t_part))
 
-        st.lam = st.lam - t[:, None] * r
+        state.lam = state.lam - t[:, None] * r
         lq = lq + t
-        st.s = st.s - t[:, None] * np.einsum("nmp,nm->np", st.V, z)
+        state.s = state.s - t[:, None] * np.einsum("nmp,nm->np", state.V, z)
         # One rank-one update of S per point. Full step, q joins slot `free`:
         # S += w w^T / sigma with w = r - e_free (the block inverse). Partial step, slot j
         # leaves: S -= S_j S_j^T / S_jj (the inverse of the smaller block).
         r[rows, free] = -1.0
-        Sj = st.S[rows, :, j]
+        Sj = state.S[rows, :, j]
         w = np.where(full[:, None], r, Sj)
         c = np.where(
             full,
             1.0 / np.where(full, sigma, 1.0),
             np.where(drop, -1.0 / np.where(drop, Sj[rows, j], 1.0), 0.0),
         )
-        st.S = st.S + (c[:, None] * w)[:, :, None] * w[:, None, :]
+        state.S = state.S + (c[:, None] * w)[:, :, None] * w[:, None, :]
         rf, rd = rows[full], rows[drop]
-        st.active[rf, q[full]] = True
-        st.active[rd, st.slot[rd, j[drop]]] = False
-        st.slot[rf, free[full]] = q[full]
-        st.lam[rf, free[full]] = lq[full]
-        st.slot[rd, j[drop]] = p
-        st.lam[rd, j[drop]] = 0.0
-        st.lam = np.maximum(st.lam, 0.0)  # round-off only: they stay >= 0 by construction
+        state.active[rf, q[full]] = True
+        state.active[rd, state.slot[rd, j[drop]]] = False
+        state.slot[rf, free[full]] = q[full]
+        state.lam[rf, free[full]] = lq[full]
+        state.slot[rd, j[drop]] = p
+        state.lam[rd, j[drop]] = 0.0
+        state.lam = np.maximum(state.lam, 0.0)  # round-off only: they stay >= 0 by construction
         lq = np.where(full, 0.0, lq)
         q = np.where(full, -1, q)
 
@@ -318,7 +318,8 @@ def _dual_loop(
             if n_done == finished.size:
                 return it
             keep = np.flatnonzero(~finished)
-            st, idx, s0, scale, vq2 = st.take(keep), idx[keep], s0[keep], scale[keep], vq2[keep]
+            state, idx, s0 = state.take(keep), idx[keep], s0[keep]
+            scale, vq2 = scale[keep], vq2[keep]
             q, lq, finished, infeasible_any = (
                 q[keep],
                 lq[keep],
@@ -331,7 +332,7 @@ def _dual_loop(
     flush(done)
     status[idx[done]] = np.where(infeasible_any[done], Status.INFEASIBLE, Status.SOLVED)
     rest = np.flatnonzero(~finished)
-    lam_out[idx[rest]], active_out[idx[rest]] = st.take(rest).outputs()
+    lam_out[idx[rest]], active_out[idx[rest]] = state.take(rest).outputs()
     return it
 
 
