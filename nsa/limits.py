@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from nsa.compiled import jit
-from nsa.control.linalg import bmv, pinv_mv
+from nsa.linalg import bmv, pinv_mv
 
 # How the runner brings a command into the actuators' ranges (limit_command): scaled down
 # (its feed-forward kept where that fits), or clipped per actuator.

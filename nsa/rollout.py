@@ -32,10 +32,10 @@ from tqdm import tqdm
 
 from nsa.actuators import ForceEnvelope
 from nsa.control import BaseController, InputLimits
-from nsa.control.linalg import bmv
 from nsa.gl import import_mujoco
 from nsa.lanes import default_lanes
 from nsa.limits import LIMITING, at_bound, limit_command
+from nsa.linalg import bmv
 from nsa.metrics import Tracker
 from nsa.model_params import ModelValues
 from nsa.sensing import Measurement, Sensing

@@ -39,10 +39,10 @@ from dm_control.utils import rewards
 from dm_env import specs
 
 from nsa.actuators import actuator_ranges
-from nsa.control.linalg import bmv
 from nsa.gl import import_mujoco
 from nsa.grid import Axis
 from nsa.limits import limit_command
+from nsa.linalg import bmv
 from nsa.spec import Benchmark, benchmark_files, benchmark_path, load_benchmark
 from nsa.systems import SYSTEMS, OneData, System, get_system
 

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from nsa.control import NSA
-from nsa.control.linalg import bmv, left_pinv, null_direction
 from nsa.control.nsa import avoidance_term
 from nsa.kinematic import converged, simulate
+from nsa.linalg import bmv, left_pinv, null_direction
 from nsa.metrics import summarize
 from nsa.rollout import rollout
 from nsa.spec import default_benchmark

@@ -10,7 +10,7 @@ space trap, but a descent that needs more tail travel than the range has left.
 
 import numpy as np
 
-from nsa.control.linalg import null_direction
+from nsa.linalg import null_direction
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import get_system

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from nsa.control import Aicardi, Astolfi, JacobianTranspose
-from nsa.control.linalg import wrap_angle as wrap
 from nsa.control.unicycle_polar import polar_error
 from nsa.kinematic import converged, simulate
+from nsa.linalg import wrap_angle as wrap
 from nsa.systems import get_system
 
 UNICYCLE = get_system("unicycle")()

@@ -8,18 +8,6 @@ import numpy as np
 import pytest
 
 from nsa.control import CONTROLLERS, IKC, NSA, Controller, InputLimits
-from nsa.control.linalg import (
-    OCTONION,
-    bdot,
-    bmv,
-    cross_product_table,
-    det_with,
-    left_pinv,
-    null_direction,
-    pinv_mv,
-    solve,
-)
-from nsa.control.linalg import cross as cross_with
 from nsa.control.nsa import (
     MAX_SWITCH_ANGLE,
     avoidance_term,
@@ -30,6 +18,18 @@ from nsa.control.nsa import (
     skew_input_form,
 )
 from nsa.kinematic import converged, simulate
+from nsa.linalg import (
+    OCTONION,
+    bdot,
+    bmv,
+    cross_product_table,
+    det_with,
+    left_pinv,
+    null_direction,
+    pinv_mv,
+    solve,
+)
+from nsa.linalg import cross as cross_with
 from nsa.spec import default_benchmark
 from nsa.systems import Unicycle, get_system
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from nsa.control import NSA
-from nsa.control.linalg import null_direction
 from nsa.errors import SpecError
+from nsa.linalg import null_direction
 from nsa.rollout import rollout
 from nsa.systems import OneData, get_system, so3
 

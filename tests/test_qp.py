@@ -7,8 +7,8 @@ import pytest
 from test_qp_solve import clarabel
 
 from nsa.control import NSA, NSAQP, InputLimits
-from nsa.control.linalg import bdot, bmv, left_pinv, null_direction
 from nsa.control.qp import limit_rows
+from nsa.linalg import bdot, bmv, left_pinv, null_direction
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import get_system

@@ -17,7 +17,7 @@ import numpy as np
 
 from nsa.compiled import kernel, scratch
 from nsa.control.base import Controller
-from nsa.control.linalg import pinv_mv
+from nsa.linalg import pinv_mv
 
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8[:])", "(n),(n,m),(n),(n),()->(m)")

@@ -18,7 +18,7 @@ import numpy as np
 
 from nsa.compiled import kernel
 from nsa.control.base import BaseController
-from nsa.control.linalg import inner, pinv_mv
+from nsa.linalg import inner, pinv_mv
 
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8, f8[:])", "(n),(n,m),(n),()->(m)")

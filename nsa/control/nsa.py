@@ -31,7 +31,7 @@ import numpy as np
 
 from nsa.compiled import jit, kernel, scratch
 from nsa.control.base import Controller
-from nsa.control.linalg import (
+from nsa.linalg import (
     OCTONION,
     cross,
     cross_product_table,

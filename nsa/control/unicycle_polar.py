@@ -42,7 +42,7 @@ import numpy as np
 
 from nsa.compiled import jit, kernel
 from nsa.control.base import BaseController
-from nsa.control.linalg import pinv_mv, wrap_angle
+from nsa.linalg import pinv_mv, wrap_angle
 
 
 @jit

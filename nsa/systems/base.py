@@ -20,9 +20,9 @@ import numpy as np
 
 from nsa.actuators import unlimited_free
 from nsa.compiled import kernel
-from nsa.control.linalg import wrap_angle
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
+from nsa.linalg import wrap_angle
 from nsa.resources import data_dir
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL

@@ -49,7 +49,7 @@ import mujoco
 import numpy as np
 
 from nsa.compiled import jit
-from nsa.control.linalg import solve
+from nsa.linalg import solve
 from nsa.systems import so3
 
 FIELDS = ("cdof", "cinert")

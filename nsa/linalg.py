@@ -1,4 +1,5 @@
-"""The linear algebra of the control laws, written once per point and compiled.
+"""The per-point linear algebra that the control laws, the plants and the runner share,
+written once per point and compiled: below all of them, it imports only nsa.compiled.
 
 The matrix functions here are `kernel`s (nsa.compiled): the body is the maths for one
 point, and the one definition serves one point, a batch (`.batch`) and other compiled
