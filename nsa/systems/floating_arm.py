@@ -23,21 +23,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from nsa.errors import SpecError
-from nsa.gl import import_mujoco
 from nsa.systems import so3
-from nsa.systems.base import Measure, Observation, OneData, System
-from nsa.systems.momentum import FreeAttitude, bind_fields
-from nsa.systems.stops import KeepsRanges, ServoStops, servo_input_map
-
-mujoco = import_mujoco()
+from nsa.systems.base import Measure, Observation
+from nsa.systems.floating import FloatingBase
+from nsa.systems.stops import ServoStops
 
 ARM = ("shoulder_yaw", "shoulder_pitch", "elbow", "wrist")
 WHEELS = ("wheel_x", "wheel_y")
 INPUTS = ARM + WHEELS
 
 
-class FloatingArm(KeepsRanges, System):
+class FloatingArm(FloatingBase):
     name = "floating_arm"
     model_file = "floating_arm.xml"
     state_names = ("rx", "ry", "rz", *ARM)
@@ -49,8 +45,7 @@ class FloatingArm(KeepsRanges, System):
     )
     trail_body = "link4"
     plane = (2, 3)  # base yaw and shoulder yaw: the null direction's two main components
-    camera = "track"
-    observe_stage = int(mujoco.mjtStage.mjSTAGE_POS)  # cdof, cinert at the new state
+    base_body, servo_joints = "base", INPUTS
     required = {
         "body": ("base", "link1", "link2", "link3", "link4", *WHEELS),
         "joint": ("root", *INPUTS),
@@ -60,12 +55,8 @@ class FloatingArm(KeepsRanges, System):
     def __init__(self, model=None, params=None):
         super().__init__(model, params)
         m = self.model
-        self.attitude = FreeAttitude.of(m, "base", "root", INPUTS)
-        self.layout = self.attitude.layout
-        self._qpos_root = self.attitude.qpos_root
         self._arm_qpos = np.array([int(m.joint(j).qposadr[0]) for j in ARM])
         self.arm_range = np.array([m.joint(j).range for j in ARM])  # (4, 2) rad
-        self._map = servo_input_map(m, INPUTS, self.name)  # one velocity servo per joint
         # The arm's servos: those whose input is an arm joint's rate (INPUTS = ARM + WHEELS).
         arm_actuators = np.flatnonzero(self._map[:, : len(ARM)].any(axis=1))
         self.stops = ServoStops.of(m, arm_actuators)
@@ -90,16 +81,11 @@ class FloatingArm(KeepsRanges, System):
             [so3.error(target[..., :3], x[..., :3]), target[..., 3:] - x[..., 3:]], axis=-1
         )
 
-    @property
-    def input_map(self) -> np.ndarray:
-        return self._map
-
     # --- initial conditions -------------------------------------------------------------
     def set_state(self, sim, x0: np.ndarray) -> None:
         """The base at the origin with attitude x0[:, :3], the arm at x0[:, 3:7], at rest
         (zero momentum), wheels at angle 0."""
-        if not isinstance(sim, OneData):  # a Batch fills derived fields once they are bound
-            bind_fields(sim)
+        self.bind(sim)
         x0 = np.atleast_2d(x0)
         q = sim.qpos
         q[:] = 0.0
@@ -109,17 +95,4 @@ class FloatingArm(KeepsRanges, System):
 
     def check_state(self, x: np.ndarray, what: str) -> None:
         super().check_state(x, what)
-        x = np.atleast_2d(x)
-        angle = np.rad2deg(np.linalg.norm(x[:, :3], axis=1))
-        if (angle >= 180.0).any():
-            raise SpecError(
-                f"{self.name}: every {what} needs an orientation angle below "
-                f"180 deg (the rotation vector's range), got {angle.max():.1f} deg"
-            )
-        for k, name in enumerate(ARM):
-            lo, hi = self.arm_range[k]
-            if ((x[:, 3 + k] < lo - 1e-9) | (x[:, 3 + k] > hi + 1e-9)).any():
-                raise SpecError(
-                    f"{self.name}: every {what} needs {name} within "
-                    f"[{np.rad2deg(lo):.0f}, {np.rad2deg(hi):.0f}] deg (the joint's range)"
-                )
+        self.check_ranges(np.atleast_2d(x)[:, 3:7], ARM, self.arm_range, what)

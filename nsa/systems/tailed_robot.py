@@ -36,13 +36,10 @@ from __future__ import annotations
 import numpy as np
 
 from nsa.errors import SpecError
-from nsa.gl import import_mujoco
 from nsa.systems import so3
-from nsa.systems.base import Measure, Observation, OneData, System
-from nsa.systems.momentum import FreeAttitude, bind_fields
-from nsa.systems.stops import KeepsRanges, ServoStops, servo_input_map
-
-mujoco = import_mujoco()
+from nsa.systems.base import Measure, Observation
+from nsa.systems.floating import FloatingBase
+from nsa.systems.stops import ServoStops
 
 TAIL = ("tail_pitch", "tail_yaw")
 # Touchdown: contact while the robot falls faster than from a 1 cm drop, sqrt(2 g 0.01), so
@@ -51,7 +48,7 @@ LANDING_DROP = 0.01  # m
 TAIL_TOUCHED = "the tail touched the floor at touchdown"
 
 
-class TailedRobot(KeepsRanges, System):
+class TailedRobot(FloatingBase):
     name = "tailed_robot"
     model_file = "tailed_robot.xml"
     state_names = ("rx", "ry", "rz")
@@ -64,8 +61,7 @@ class TailedRobot(KeepsRanges, System):
     measures = (Measure("orientation", (0, 1, 2), "deg", float(np.rad2deg(1.0))),)
     trail_body = "body"
     plane = (0, 1)
-    camera = "track"
-    observe_stage = int(mujoco.mjtStage.mjSTAGE_POS)  # cdof, cinert, ncon at the new state
+    base_body, servo_joints = "body", TAIL
     required = {
         "body": ("body", "leg", "yoke", "tail"),
         "joint": ("root", "leg", *TAIL),
@@ -76,14 +72,10 @@ class TailedRobot(KeepsRanges, System):
     def __init__(self, model=None, params=None):
         super().__init__(model, params)
         m = self.model
-        self.attitude = FreeAttitude.of(m, "body", "root", TAIL)
-        self.layout = self.attitude.layout
-        self._qpos_root, self._dof_root = self.attitude.qpos_root, self.attitude.dof_root
         self._tail_qpos = np.array([int(m.joint(j).qposadr[0]) for j in TAIL])
         self._leg_qpos = int(m.joint("leg").qposadr[0])
         self.tail_range = np.array([m.joint(j).range for j in TAIL])  # (2, 2) rad
         self.leg_range = m.joint("leg").range.copy()
-        self._map = servo_input_map(m, TAIL, self.name)  # one tail servo per joint
         # The tail's ranges kept by slowing its servos near the stops (nsa.systems.stops).
         self.stops = ServoStops.of(m, range(m.nu))
         # The foot's sole, in the body frame with the leg extended, and the leg's axis.
@@ -103,10 +95,6 @@ class TailedRobot(KeepsRanges, System):
         """e = log(R(x)^T R(target)), a rotation vector: |e| is the angle to the target.
         A target given as a whole initial condition counts by its attitude."""
         return so3.error(np.asarray(target, dtype=float)[..., : self.n], x)
-
-    @property
-    def input_map(self) -> np.ndarray:
-        return self._map
 
     def scored(self, sim) -> np.ndarray:
         """Touchdown: a contact (the robot's geoms touch only the floor) while falling."""
@@ -131,10 +119,7 @@ class TailedRobot(KeepsRanges, System):
         return x0[:, self.n :]
 
     def set_state(self, sim, x0: np.ndarray) -> None:
-        if not isinstance(sim, OneData):  # a Batch fills derived fields once they are bound
-            bind_fields(sim)
-            sim.bind("ncon")
-            sim.bind("geom_xpos")
+        self.bind(sim, "ncon", "geom_xpos")
         x0 = np.atleast_2d(x0)
         s = self.setup(x0)
         quat = so3.rotvec_to_quat(x0[:, :3])
@@ -156,23 +141,10 @@ class TailedRobot(KeepsRanges, System):
     def check_state(self, x: np.ndarray, what: str) -> None:
         super().check_state(x, what)
         x = np.atleast_2d(x)
-        angle = np.rad2deg(np.linalg.norm(x[:, :3], axis=1))
-        if (angle >= 180.0).any():
-            raise SpecError(
-                f"{self.name}: every {what} needs an orientation angle below "
-                f"180 deg (the rotation vector's range), got {angle.max():.1f} deg"
-            )
         if x.shape[1] == self.n:
             return
         s = x[:, self.n :]
-        for k, name in enumerate(TAIL):
-            lo, hi = self.tail_range[k]
-            if ((s[:, k] < lo - 1e-9) | (s[:, k] > hi + 1e-9)).any():
-                raise SpecError(
-                    f"{self.name}: every {what} needs {name} within "
-                    f"[{np.rad2deg(lo):.0f}, {np.rad2deg(hi):.0f}] deg (the "
-                    f"joint's range)"
-                )
+        self.check_ranges(s[:, :2], TAIL, self.tail_range, what)
         lo, hi = self.leg_range
         if ((s[:, 2] < lo) | (s[:, 2] > hi)).any():
             raise SpecError(f"{self.name}: every {what} needs leg within [{lo}, {hi}] m")
