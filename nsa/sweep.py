@@ -1,8 +1,10 @@
 """A sweep: every controller of a benchmark over the benchmark's initial states.
 
-`run_block` is the unit of work, picklable by design (a system name, the benchmark as JSON,
-a controller label and a block of the starts), so that a distributed back end can send it
-to a worker. `sweep` runs every controller over all the starts here, and `summarize_sweep`
+`run_controller` runs one controller of a benchmark over a block of its starts, on the
+system and benchmark objects. `run_block` is the same work across a process boundary,
+picklable by design (a system name, the benchmark as JSON, a controller label and a block
+of the starts), so that a back end can send it to a worker, which decodes it there.
+`sweep` runs every controller over all the starts in this process, and `summarize_sweep`
 turns the rollouts into the summary that summary.json holds.
 """
 
@@ -39,15 +41,44 @@ def run_block(
     total_points: int | None = None,
     marginal: int = 0,
 ) -> Rollout:
-    """Controller `label` of `benchmark` (Benchmark.to_json) on starts [start, stop), on
-    the system's own model or on the MJCF `model_file`. With `total_points` (the sweep's
-    size) the block records the samples the whole sweep in one batch would (its Episode's
-    sampled steps are the sweep's), so that blocks merge into exactly that sweep's
-    records. With `marginal` = k, each start also runs k times moved far below any
-    sensor's resolution (nsa.marginal), and the records say which points' outcomes
-    changed (`marginal`)."""
+    """`run_controller` of controller `label` of `benchmark` (Benchmark.to_json) on starts
+    [start, stop), decoded here: the system by its name, on its own model or on the MJCF
+    `model_file`."""
     bench = benchmark_from_dict(benchmark, f"benchmark {benchmark.get('name')}")
     system = bench.make_system(get_system(system_name), model_file)
+    return run_controller(
+        system,
+        bench,
+        label,
+        start,
+        stop,
+        threads=threads,
+        record_mb=record_mb,
+        progress=progress,
+        total_points=total_points,
+        marginal=marginal,
+    )
+
+
+def run_controller(
+    system: System,
+    bench: Benchmark,
+    label: str,
+    start: int = 0,
+    stop: int | None = None,
+    *,
+    threads: int = 0,
+    record_mb: float = 64.0,
+    progress: bool = False,
+    total_points: int | None = None,
+    marginal: int = 0,
+) -> Rollout:
+    """Controller `label` of `bench` on `system` from starts [start, stop). With
+    `total_points` (the sweep's size) the block records the samples the whole sweep in one
+    batch would (its Episode's sampled steps are the sweep's), so that blocks merge into
+    exactly that sweep's records. With `marginal` = k, each start also runs k times moved
+    far below any sensor's resolution (nsa.marginal), and the records say which points'
+    outcomes changed (`marginal`)."""
     x0 = bench.initial_states(system)[start:stop]
     model_values = bench.model_values(system)
     if model_values is not None:  # the block's own points' values, as its starts
@@ -194,16 +225,16 @@ def sweep(
     progress: bool = True,
     marginal: int = 0,
 ) -> tuple[dict, np.ndarray, dict[str, Rollout]]:
-    """Run every controller of `bench` over its grid: the summary, the initial states
-    (file units) and the rollouts by controller label; `marginal` as in run_block."""
+    """Run every controller of `bench` over its grid on `system` (as `bench.make_system`
+    makes it: its model with the benchmark's parameters and limits): the summary, the
+    initial states (file units) and the rollouts by controller label; `marginal` as in
+    run_controller."""
     provenance.git_commit()  # the commit of the code that runs: read before it runs
-    model_file = None if system.source is None else str(system.source)
     rollouts = {
-        label: run_block(
-            system_ref(system),
-            bench.to_json(),
+        label: run_controller(
+            system,
+            bench,
             label,
-            model_file=model_file,
             threads=threads,
             record_mb=record_mb,
             progress=progress,

@@ -35,9 +35,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("results/unicycle"))
     args = p.parse_args(argv)
     cls = get_system("unicycle")
-    system = cls()
     spec = benchmark_path(cls, args.benchmark)
     base = load_benchmark(spec).with_overrides(size=args.size)
+    system = base.make_system(cls)  # sensing, all that varies below, is not the system's
     rows = []
     for rate, delay, noise in itertools.product(RATES, DELAYS, NOISES):
         sensing = Sensing(control_period=1.0 / rate, delay=delay, noise=noise, seed=0)

@@ -45,18 +45,18 @@ def test_a_sweep_records_the_commit_of_when_it_started(monkeypatch):
     state = {"commit": "before"}
     monkeypatch.setattr(provenance, "commit_of", lambda package: state["commit"])
     provenance.git_commit.cache_clear()
-    run_block = sweep.run_block
+    run_controller = sweep.run_controller
 
     def block_then_commit(*args, **kwargs):
-        out = run_block(*args, **kwargs)
+        out = run_controller(*args, **kwargs)
         state["commit"] = "after"
         return out
 
-    monkeypatch.setattr(sweep, "run_block", block_then_commit)
+    monkeypatch.setattr(sweep, "run_controller", block_then_commit)
     cls = get_system("unicycle")
     bench = default_benchmark(cls).with_overrides(size=1, horizon=0.1)
     try:
-        summary, _, _ = sweep.sweep(cls(), bench, progress=False)
+        summary, _, _ = sweep.sweep(bench.make_system(cls), bench, progress=False)
     finally:
         provenance.git_commit.cache_clear()
     assert summary["provenance"]["git_commit"] == "before"

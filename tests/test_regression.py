@@ -154,7 +154,7 @@ def _baseline(system_name: str, name: str):
 @pytest.mark.parametrize("system_name, name", CI_BENCHMARKS)
 def test_robust_outcomes_and_medians_match_baseline(system_name, name):
     bench, points = _baseline(system_name, name)
-    system = SYSTEMS[system_name]()
+    system = bench.make_system(SYSTEMS[system_name])  # the moved starts' system too
     moved = shifted(bench, system.initial_names, SHIFT)
     moved.check(system)
     _, initial, rollouts = sweep(system, moved, progress=False)
