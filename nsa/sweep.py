@@ -35,29 +35,14 @@ def run_block(
     stop: int | None = None,
     *,
     model_file: str | None = None,
-    threads: int = 0,
-    record_mb: float = 64.0,
-    progress: bool = False,
-    total_points: int | None = None,
-    marginal: int = 0,
+    **options,
 ) -> Rollout:
     """`run_controller` of controller `label` of `benchmark` (Benchmark.to_json) on starts
     [start, stop), decoded here: the system by its name, on its own model or on the MJCF
-    `model_file`."""
+    `model_file`; `options` are run_controller's."""
     bench = benchmark_from_dict(benchmark, f"benchmark {benchmark.get('name')}")
     system = bench.make_system(get_system(system_name), model_file)
-    return run_controller(
-        system,
-        bench,
-        label,
-        start,
-        stop,
-        threads=threads,
-        record_mb=record_mb,
-        progress=progress,
-        total_points=total_points,
-        marginal=marginal,
-    )
+    return run_controller(system, bench, label, start, stop, **options)
 
 
 def run_controller(

@@ -67,7 +67,7 @@ def job(argv: list[str]):
 
 def closed_loop(system, bench, args, label: str, nthread: int, observer=None):
     """One `rollout()` of controller `label`, as the job's one chunk runs it
-    (nsa.sweep.run_block); its seconds. The controller is built fresh, untimed."""
+    (nsa.sweep.run_controller); its seconds. The controller is built fresh, untimed."""
     x0 = bench.initial_states(system)
     controller = bench.build_controllers()[label]
     start = time.perf_counter()
