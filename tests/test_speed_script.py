@@ -2,9 +2,9 @@
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
+
+from conftest import run_python
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {
@@ -65,20 +65,9 @@ COMPARE_RATIOS = {
 
 
 def _run(*extra):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "speed" / "bench_rollout.py"),
-            "--horizon",
-            "0.02",
-            "--repeats",
-            "2",
-            "--points",
-            "8",
-            *extra,
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_python(
+        ROOT / "speed" / "bench_rollout.py",
+        *["--horizon", "0.02", "--repeats", "2", "--points", "8", *extra],
         cwd=ROOT,
         timeout=300,
     )
@@ -96,12 +85,9 @@ def test_speed_script_compares_a_second_controller_and_measures_memory():
 def test_speed_script_prints_every_number(tmp_path):
     report = _run("--no-memory", "--json", str(tmp_path / "rollout_unicycle.json"))
     assert json.loads((tmp_path / "rollout_unicycle.json").read_text()) == report
-    table = subprocess.run(
-        [sys.executable, str(ROOT / "speed" / "table.py"), str(tmp_path / "rollout_unicycle.json")],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    proc = run_python(ROOT / "speed" / "table.py", tmp_path / "rollout_unicycle.json")
+    assert proc.returncode == 0, proc.stderr
+    table = proc.stdout
     assert table.count("\n") == 3 and "| unicycle (nsa, 0.02 s) |" in table
     assert set(report) == KEYS
     assert report["points"] == 8 and report["steps"] == 10 and report["repeats"] == 2
@@ -155,12 +141,9 @@ def test_the_whole_job_script_times_the_job_against_its_replay(tmp_path):
     number it reports is there and finite, the ratio of the first tree to itself is 1, and
     the replay of the recorded commands ends where the closed loops ended, exactly."""
     out = tmp_path / "job.json"
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "speed" / "bench_job.py"), "--tree", str(ROOT)]
-        + ["--repeats", "1", "--threads", "1", "2", "--json", str(out)]
-        + ["--horizon", "0.02", "--points", "4"],
-        capture_output=True,
-        text=True,
+    proc = run_python(
+        *[ROOT / "speed" / "bench_job.py", "--tree", ROOT, "--repeats", "1"],
+        *["--threads", "1", "2", "--json", out, "--horizon", "0.02", "--points", "4"],
         cwd=tmp_path,
         timeout=300,
     )
@@ -189,12 +172,9 @@ def test_the_loop_parts_script_splits_the_closed_loop(tmp_path):
     """speed/loop_parts.py on this tree, 4 random starts: per controller, physics, law and
     bookkeeping are each positive and add up to the closed loop, and replay is timed."""
     out = tmp_path / "parts.json"
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "speed" / "loop_parts.py"), "--repeats", "1"]
-        + ["--json", str(out), "--", "unicycle", "--grid", "--horizon", "0.02"]
-        + ["--samples", "4", "--seed", "0"],
-        capture_output=True,
-        text=True,
+    proc = run_python(
+        *[ROOT / "speed" / "loop_parts.py", "--repeats", "1", "--json", out, "--"],
+        *["unicycle", "--grid", "--horizon", "0.02", "--samples", "4", "--seed", "0"],
         cwd=tmp_path,
         timeout=300,
     )
