@@ -50,9 +50,9 @@ def _scale_whole(x, lo, hi, out, p) -> bool:
 
 
 @jit
-def _scale_feedback(x, a, lo, hi, out, p) -> bool:
-    """Command p of x = a + b with its feed-forward a in range: a + s b with the largest
-    s in [0, 1] that meets every bound (limit_with_drift), into out[p]; whether s < 1."""
+def _feedback_share(x, a, lo, hi, p) -> float:
+    """For command p of x = a + b (B, nu), its feed-forward a: the largest s in [0, 1]
+    with a + s b within every bound."""
     room = np.inf
     for i in range(x.shape[1]):
         b = x[p, i] - a[p, i]
@@ -69,9 +69,32 @@ def _scale_feedback(x, a, lo, hi, out, p) -> bool:
         s = 0.0
     elif s > 1.0:
         s = 1.0
+    return s
+
+
+@jit
+def _scale_feedback(x, a, lo, hi, out, p) -> bool:
+    """Command p of x = a + b with its feed-forward a in range: a + s b with the largest
+    s in [0, 1] that meets every bound (limit_with_drift), into out[p]; whether s < 1."""
+    s = _feedback_share(x, a, lo, hi, p)
     for i in range(x.shape[1]):
         out[p, i] = a[p, i] + s * (x[p, i] - a[p, i])
     return s < 1.0
+
+
+@jit
+def _feedback_shares(x, a, lo, hi, out) -> None:
+    for p in range(x.shape[0]):
+        out[p] = _feedback_share(x, a, lo, hi, p)
+
+
+def feedback_share(x: np.ndarray, a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Per row of x = a + b (N, nu), its part a held (N, nu): the largest s in [0, 1] with
+    lo <= a + s b <= hi, (N,), the share of b that fits (limit_with_drift's rule)."""
+    rows = [np.ascontiguousarray(v, dtype=float) for v in (x, a, lo, hi)]
+    out = np.empty(len(x))
+    _feedback_shares(*rows, out)
+    return out
 
 
 @jit
