@@ -330,13 +330,18 @@ def _starts(
 
 
 def checked_command(
-    controller: BaseController, e, J, f, limits, m: int, inputs, live: np.ndarray
+    controller: BaseController, e, J, f, limits, m: int, inputs, live: np.ndarray, model=None
 ) -> tuple:
     """The controller's (u, events) for a batch, u checked to be (B, m): a plug-in's wrong
     shape would otherwise broadcast silently, or fail deep in the runner. A u finite at no
     `live` point (B,) is a broken controller, not a batch of singular points, and fails
-    the run as a raising one does; at some points only, those points diverge."""
-    u = controller.command(e, J, f, limits)
+    the run as a raising one does; at some points only, those points diverge. A planning
+    controller (`predicts`) is given the `model` of the plant too."""
+    u = (
+        controller.command(e, J, f, limits, model)
+        if controller.predicts
+        else (controller.command(e, J, f, limits))
+    )
     u, events = u if isinstance(u, tuple) else (u, None)
     u = np.asarray(u)
     if u.shape != (len(e), m):
@@ -431,6 +436,8 @@ def _closed_loop(
     tracker = Tracker(B, tolerance, system.dt, steps)
     command = np.zeros((B, model.nu))
     fault = None  # the controller's failure, if it fails as a whole
+    # a planner's model of the plant: one per episode, which carries its last plan
+    plant = system.prediction(batch, target, hold * system.dt) if controller.predicts else None
 
     for k in range(steps + 1):
         diverged = failures.diverged
@@ -489,6 +496,7 @@ def _closed_loop(
                         len(system.input_names),
                         system.input_names,
                         ~(failures.diverged | scored),
+                        plant,
                     )
                     if events is not None:
                         tracker.count(events, failures.diverged)

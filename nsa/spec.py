@@ -135,6 +135,11 @@ class Benchmark:
                 controller.check_dimensions(system.n, len(system.input_names))
             except ValueError as err:
                 raise ControllerError(f"controller {label}: {err}") from None
+            if controller.predicts and not system.predicts:
+                raise ControllerError(
+                    f"controller {label}: {controller.name} plans on the system's kinematic "
+                    f"model, which {system.name} does not declare yet (System.prediction)"
+                )
 
     def target_state(self, system: System) -> np.ndarray:
         return system.to_internal([self.target[s] for s in system.state_names])

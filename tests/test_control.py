@@ -621,11 +621,16 @@ def test_every_built_in_law_gives_a_point_what_the_batch_gives_it(kind):
     f = 0.1 * RNG.normal(size=e.shape)
     ones = np.ones((64, 2))
     limits = InputLimits(np.broadcast_to(np.eye(2), (64, 2, 2)), 0 * ones, -ones, ones, ones)
-    u = controller.command(e, J, f, limits)
-    u = u[0] if isinstance(u, tuple) else u
+
+    def command(*args):  # a planner on a model of its own, as in an episode of its own
+        model = (UNICYCLE.prediction(None, TARGET, 0.02),) if controller.predicts else ()
+        u = controller.command(*args, *model)
+        return u[0] if isinstance(u, tuple) else u
+
+    u = command(e, J, f, limits)
     for i in range(len(e)):
-        one = controller.command(e[i : i + 1], J[i : i + 1], f[i : i + 1], limits.take(i))
-        np.testing.assert_array_equal((one[0] if isinstance(one, tuple) else one)[0], u[i])
+        one = command(e[i : i + 1], J[i : i + 1], f[i : i + 1], limits.take(i))
+        np.testing.assert_array_equal(one[0], u[i])
 
 
 HEAP_CHECK = """
@@ -645,7 +650,8 @@ def case(controller, n, m, e=None, J=None, grad=False):
         ones = np.ones((B, m))
         limits = InputLimits(np.broadcast_to(np.eye(m), (B, m, m)), 0 * ones, -ones, ones,
                              ones if grad else None)
-        controller.command(ee, JJ, 0.1 * rng.normal(size=(B, n)), limits)
+        model = (unicycle.prediction(None, np.zeros(n), 0.02),) if controller.predicts else ()
+        controller.command(ee, JJ, 0.1 * rng.normal(size=(B, n)), limits, *model)
     return call
 
 

@@ -8,6 +8,7 @@ import importlib
 from nsa.control.base import BaseController, Controller, InputLimits
 from nsa.control.ikc import IKC
 from nsa.control.jacobian_transpose import JacobianTranspose
+from nsa.control.mpc import MPC, NSAMPC
 from nsa.control.nsa import NSA
 from nsa.control.passive import Passive
 from nsa.control.qp import NSAQP
@@ -15,7 +16,8 @@ from nsa.control.unicycle_polar import Aicardi, Astolfi
 from nsa.errors import ControllerError
 
 CONTROLLERS: dict[str, type[BaseController]] = {
-    cls.name: cls for cls in (IKC, NSA, NSAQP, Aicardi, Astolfi, JacobianTranspose, Passive)
+    cls.name: cls
+    for cls in (IKC, NSA, NSAQP, MPC, NSAMPC, Aicardi, Astolfi, JacobianTranspose, Passive)
 }
 
 
@@ -52,7 +54,9 @@ __all__ = [
     "IKC",
     "InputLimits",
     "JacobianTranspose",
+    "MPC",
     "NSA",
+    "NSAMPC",
     "NSAQP",
     "Passive",
     "controller_class",

@@ -82,6 +82,9 @@ class BaseController:
     """
 
     name: ClassVar[str]
+    # Whether `command` takes the model of the plant as a fifth argument (a planner,
+    # nsa.control.mpc): the runner then passes System.prediction's.
+    predicts: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

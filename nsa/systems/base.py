@@ -24,6 +24,7 @@ from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.linalg import wrap_angle
 from nsa.resources import data_dir
+from nsa.systems.prediction import StateKinematics
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL
 
@@ -203,6 +204,21 @@ class System:
         """J(x) (B, n, m) for systems whose J depends on the control state alone; the
         kinematic twin (nsa.kinematic) needs it. Others read J from the simulation."""
         raise NotImplementedError(f"{self.name}: J depends on more than the state")
+
+    @property
+    def predicts(self) -> bool:
+        """Whether the system declares the model a planning controller needs (`prediction`)."""
+        return type(self).jacobian is not System.jacobian
+
+    def prediction(self, sim, target: np.ndarray, period: float) -> StateKinematics:
+        """The model a planning controller (nsa.control.mpc) predicts the points of `sim`
+        with, towards `target`, commanding every `period` seconds; made once per episode.
+        By default the kinematics xdot = f + J(x) u with J from `jacobian` and f held at
+        what the controller measures (nsa.systems.prediction). A system whose J depends
+        on more than the control state gives its own."""
+        if not self.predicts:
+            raise SpecError(f"{self.name}: no kinematic model for planning controllers yet")
+        return StateKinematics(self, target, period)
 
     def error(self, target: np.ndarray, x: np.ndarray) -> np.ndarray:
         """e = x_d (-) x: the difference, with angular components wrapped."""

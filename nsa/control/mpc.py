@@ -1,0 +1,291 @@
+"""Model-predictive control with and without null-space avoidance: `mpc` and `nsa_mpc`.
+
+Both plan, at every command, a path of inputs over a receding horizon on the controller's
+model of the plant (the system's kinematics xdot = f + J(x) u, System.prediction) and act
+with the plan's first input. The plan holds one input over each of `knots` equal parts of
+`plan_horizon`. Its cost, with lambda = K e along the predicted path and P_N = I - J J+ the
+projector onto the null space of J+ at each predicted state,
+
+    C = running * sum_k h V_k + terminal * V_H + effort * sum_k h |u_k|^2 / 2,
+    V = (|lambda|^2 + avoid |P_N lambda|^2) / 2,
+
+weighs the part of the error that no input can reduce now `1 + avoid` times (docs/method.md,
+"NSA-MPC"). The planner is predictive sampling (Howell et al. 2022, MuJoCo MPC): from a
+nominal plan, `iterations` rounds each try `samples` plans around the best so far, spread
+over `spread` of each input's range and `shrink`ing each round, and keep the cheapest; the
+nominal is the base law (IKC for `mpc`, NSA for `nsa_mpc`) run on the model. A plan is
+never dearer than its nominal on the model (elitism), so the NSA ingredients' effect is
+measurable one by one: `warm_start` (NSA's nominal, or IKC's), `avoid` (the cost's null
+weight) and `constrain` (every knot scaled into the actuators' limits, as the runner
+scales a command; off, the runner limits only what is sent).
+
+The samples' perturbations are one fixed table drawn from `seed`, the same for every point
+and every step: a plan depends on its point alone, so a sweep gives the same commands
+chunked or not, on any number of threads. The batch of points and samples is planned at
+once: the model and the cost run over all of them together.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from nsa.compiled import kernel, scratch
+from nsa.control.base import InputLimits
+from nsa.control.ikc import IKC
+from nsa.control.nsa import NSA
+from nsa.limits import feedback_share
+from nsa.linalg import matvec, pinv_mv
+
+SUBSTEPS = 4  # Euler steps of the model per knot: a knot's motion to second order
+
+
+@kernel("void(f8[:], f8[:, :], f8[:], f8, f8[:])", "(n),(n,m),(n),()->()")
+def weighted_v(e, J, K, avoid, v):
+    """V = (|lambda|^2 + avoid |P_N lambda|^2) / 2, lambda = K e, P_N = I - J J+: the
+    error's value with its null-space part weighted 1 + avoid times."""
+    n, m = J.shape
+    lam = scratch(n)
+    total = 0.0
+    for i in range(n):
+        lam[i] = K[i] * e[i]
+        total += lam[i] * lam[i]
+    if avoid > 0.0:
+        u, ju = scratch(m), scratch(n)
+        pinv_mv(J, lam, u)
+        matvec(J, u, ju)
+        for i in range(n):
+            total += avoid * (lam[i] - ju[i]) * (lam[i] - ju[i])
+    v[0] = 0.5 * total
+
+
+@kernel(
+    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8[:])",
+    "(k,n),(k,n,m),(h,m),(n),(w)->()",
+)
+def plan_cost(E, Js, U, K, weights, cost):
+    """C of one plan: errors E (H + 1, n) and J (H + 1, n, m) at its knots and its end,
+    inputs U (H, m); weights = (h, running, terminal, effort, avoid)."""
+    h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
+    H = U.shape[0]
+    v = scratch(1)
+    total = 0.0
+    for k in range(1, H + 1):
+        weighted_v(E[k], Js[k], K, avoid, v)
+        total += running * h * v[0]
+    total += terminal * v[0]
+    for k in range(H):
+        for j in range(U.shape[1]):
+            total += effort * h * 0.5 * U[k, j] * U[k, j]
+    cost[0] = total
+
+
+@functools.lru_cache(maxsize=16)
+def perturbations(seed: int, iterations: int, samples: int, knots: int, m: int) -> np.ndarray:
+    """The fixed table (iterations, samples, knots, m) of standard normal perturbations."""
+    table = np.random.default_rng(seed).standard_normal((iterations, samples, knots, m))
+    table.setflags(write=False)
+    return table
+
+
+def input_scale(limits: InputLimits | None, B: int, m: int) -> np.ndarray:
+    """(B, m): half the interval each input may take alone (the others zero) within the
+    limits; 1 where that is unbounded or empty."""
+    if limits is None:
+        return np.ones((B, m))
+    G = limits.G
+    lo, hi = (limits.lo - limits.c)[..., None], (limits.hi - limits.c)[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        top = np.where(G > 0, hi / G, np.where(G < 0, lo / G, np.inf)).min(axis=1)
+        bottom = np.where(G > 0, lo / G, np.where(G < 0, hi / G, -np.inf)).max(axis=1)
+        half = (top - bottom) / 2
+    return np.where(np.isfinite(half) & (half > 0), half, 1.0)
+
+
+def into_limits(U: np.ndarray, limits: InputLimits) -> np.ndarray:
+    """Plans U (B, ..., m) with every knot scaled by the share of it that the limits now
+    take (feedback_share, c held): the runner's rule for a command without drift."""
+    B, m = U.shape[0], U.shape[-1]
+    rows = U.reshape(B, -1, m)
+    gu = np.einsum("bij,brj->bri", limits.G, rows)
+    c = np.broadcast_to(limits.c[:, None], gu.shape)
+    share = feedback_share(
+        (gu + c).reshape(-1, gu.shape[-1]),
+        c.reshape(-1, gu.shape[-1]),
+        np.broadcast_to(limits.lo[:, None], gu.shape).reshape(-1, gu.shape[-1]),
+        np.broadcast_to(limits.hi[:, None], gu.shape).reshape(-1, gu.shape[-1]),
+    )
+    return U * share.reshape(*U.shape[:-1], 1)
+
+
+@dataclass(frozen=True)
+class Planning:
+    """The planner's settings, shared by `mpc` and `nsa_mpc` (the module's docstring)."""
+
+    plan_horizon: float = 1.0  # s
+    knots: int = 10
+    tail: float = 2.0  # s: the base law's, after the plan
+    samples: int = 32
+    iterations: int = 3
+    spread: float = 0.5
+    shrink: float = 0.5
+    running: float = 1.0
+    terminal: float = 1.0
+    effort: float = 0.0
+    constrain: bool = True
+    seed: int = 0
+
+    predicts: ClassVar[bool] = True  # the runner passes the model (System.prediction)
+    avoid_weight: ClassVar[float] = 0.0  # the cost's null weight: nsa_mpc's `avoid`
+
+    def __post_init__(self):
+        super().__post_init__()
+        counts = {"knots": self.knots, "samples": self.samples, "iterations": self.iterations}
+        for what, count in {**counts, "seed": self.seed}.items():
+            if not isinstance(count, int) or count < (0 if what in ("iterations", "seed") else 1):
+                raise ValueError(f"{self.name}: {what} must be a whole number >= 1, got {count!r}")
+        positive = {"plan_horizon": self.plan_horizon, "spread": self.spread}
+        if (
+            not all(0 < v < np.inf for v in positive.values())
+            or not 0 < self.shrink <= 1
+            or not 0 <= self.tail < np.inf
+        ):
+            raise ValueError(
+                f"{self.name}: need plan_horizon > 0, spread > 0, 0 < shrink <= 1 and "
+                f"tail >= 0, got {positive | {'shrink': self.shrink, 'tail': self.tail}}"
+            )
+        weights = (self.running, self.terminal, self.effort, self.avoid_weight)
+        if not all(0 <= w < np.inf for w in weights):
+            raise ValueError(f"{self.name}: the cost's weights must be >= 0 and finite")
+
+    def nominal(self, e, J, f, limits) -> np.ndarray:
+        """The base law's command u (B, m)."""
+        raise NotImplementedError
+
+    def command(self, e, J, f, limits=None, model=None):
+        """The first input of the cheapest plan found, and per point whether the planner
+        kept its nominal (the event `plan_kept_nominal`)."""
+        if model is None:
+            raise ValueError(f"{self.name} plans on a model of the plant (System.prediction)")
+        plan, cost, kept = self._plan(e, J, f, limits, model)
+        return plan[:, 0], {"plan_kept_nominal": kept}
+
+    def plan(self, e, J, f, limits, model) -> tuple[np.ndarray, np.ndarray]:
+        """The cheapest plan found (B, knots, m) and its cost C (B,) on the model."""
+        return self._plan(e, J, f, limits, model)[:2]
+
+    def _plan(self, e, J, f, limits, model):
+        B, n, m = *J.shape[:2], J.shape[-1]
+        H, T = self.knots, round(self.tail / self.knot_time)
+        h = self.knot_time
+        weights = np.array([h, self.running, self.terminal, self.effort, self.avoid_weight])
+        K = np.asarray(self.K)
+
+        def limited(U):
+            return into_limits(U, limits) if self.constrain and limits is not None else U
+
+        def run(U, S):
+            """The inputs (B, S, H + T, m) and cost (B, S) of S plans per point: the
+            inputs U (B, S, H, m) over the knots (None: the base law's), then the base
+            law over the tail, each knot's input held over SUBSTEPS Euler steps."""
+            rows = np.repeat(np.arange(B), S)
+            s, fs = model.start(e, f, S), f[rows]
+            seen = None if limits is None else limits.take(rows)
+            E, Js, inputs = [], [], []
+            for k in range(H + T):
+                ek, Jk = (e[rows], J[rows]) if k == 0 else (model.error(s), model.jacobian(s))
+                if U is not None and k < H:
+                    u = U[:, :, k].reshape(B * S, m)
+                else:
+                    u = limited(self.nominal(ek, Jk, fs, seen).reshape(B, S, 1, m))
+                    u = u.reshape(B * S, m)
+                E.append(ek)
+                Js.append(Jk)
+                inputs.append(u)
+                for sub in range(SUBSTEPS):
+                    s = model.advance(s, Jk if sub == 0 else model.jacobian(s), u, h / SUBSTEPS)
+            E.append(model.error(s))
+            Js.append(model.jacobian(s))
+            E = np.stack(E, axis=1).reshape(B, S, H + T + 1, n)
+            Js = np.stack(Js, axis=1).reshape(B, S, H + T + 1, n, m)
+            inputs = np.stack(inputs, axis=1).reshape(B, S, H + T, m)
+            return inputs, plan_cost.batch(E, Js, inputs, K, weights)
+
+        nominal, best_cost = run(None, 1)
+        best = nominal[:, 0, :H].copy()
+        best_cost = best_cost[:, 0]
+        best_cost[~np.isfinite(best_cost)] = np.inf  # any finite plan beats a broken one
+        kept = np.ones(B, dtype=bool)  # where the nominal stays the plan
+        # The last command's plan, moved on by the time since, competes with the nominal:
+        # a plan kept from command to command is followed, where a fresh draw at each one
+        # would chatter. Its first knot is dropped once a knot's time has passed (the last
+        # then repeats), so that no plan can put off its work for ever. `age` is the time
+        # each point's plan has spent in its first knot.
+        age = np.zeros(B)
+        last, last_age = model.memory.get(self.name, (None, None))
+        if last is not None and last.shape == best.shape:
+            last, last_age = last.copy(), last_age + model.period
+            while (due := last_age >= h * (1 - 1e-9)).any():
+                last[due] = np.concatenate([last[due, 1:], last[due, -1:]], axis=1)
+                last_age[due] -= h
+            last = limited(last[:, None])
+            _, costs = run(last, 1)
+            better = costs[:, 0] < best_cost
+            best[better] = last[better, 0]
+            best_cost = np.where(better, costs[:, 0], best_cost)
+            age[better] = last_age[better]
+            kept &= ~better
+        # Near the goal the inputs it needs are small: the spread shrinks with |lambda| below 1
+        # (lambda in the cost's units), so that sampling does not dither about the target.
+        near = np.minimum(1.0, np.linalg.norm(e * K, axis=-1))[:, None]
+        sigma = self.spread * (near * input_scale(limits, B, m))[:, None, None, :]
+        table = perturbations(self.seed, self.iterations, self.samples, H, m)
+        for noise in table:
+            tries = limited(best[:, None] + sigma * noise)
+            _, costs = run(tries, self.samples)
+            pick = np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=1)
+            cheapest = costs[np.arange(B), pick]
+            better = cheapest < best_cost
+            best[better] = tries[better, pick[better]]
+            best_cost = np.where(better, cheapest, best_cost)
+            kept &= ~better
+            sigma = sigma * self.shrink
+        model.memory[self.name] = (best.copy(), age)  # samples keep their base's timing
+        return best, best_cost, kept
+
+    @property
+    def knot_time(self) -> float:
+        return self.plan_horizon / self.knots
+
+
+@dataclass(frozen=True)
+class MPC(Planning, IKC):
+    """Plain MPC: the planner from IKC's command (K, kK), with no null weight in its cost."""
+
+    name = "mpc"
+
+    def nominal(self, e, J, f, limits):
+        return IKC.command(self, e, J, f, limits)
+
+
+@dataclass(frozen=True)
+class NSAMPC(Planning, NSA):
+    """NSA-MPC: the planner from NSA's command (NSA's gains) with the null weight `avoid`
+    in its cost; `warm_start = false` plans from IKC's command instead (K, kK)."""
+
+    avoid: float = 1.0
+    warm_start: bool = True
+
+    name = "nsa_mpc"
+
+    @property
+    def avoid_weight(self) -> float:
+        return self.avoid
+
+    def nominal(self, e, J, f, limits):
+        if self.warm_start:
+            return NSA.command(self, e, J, f, limits)
+        return IKC.command(self, e, J, f, limits)

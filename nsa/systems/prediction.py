@@ -1,0 +1,58 @@
+"""A planning controller's model of the plant: the system's own kinematics, `xdot = f + J(x)
+u`, over the points of a batch and the samples of each (nsa.control.mpc).
+
+The drift is held at what the controller measures now (known or estimated, as the
+benchmark's sensing gives it): a controller reads only what a sensor gives, and a current
+field ahead of the robot is not one. J follows the predicted state, which is what lets a
+plan see the way out of the null space of J+ that no instantaneous law can: turning
+changes J.
+
+A model is bound to a target and to the time between commands, and made once per episode.
+Its plan states are opaque to the planner, which only starts them from an error, asks their
+error and J, and advances them; this module's `StateKinematics` is the model of every
+system whose J depends on the control state alone (System.jacobian) and whose error is the
+difference x_d - x (angles wrapped).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from nsa.linalg import bmv
+
+
+class PlanState(NamedTuple):
+    """Predicted states x (N, n) and the drift f (N, n) each is held at."""
+
+    x: np.ndarray
+    f: np.ndarray
+
+
+class StateKinematics:
+    """xdot = f + J(x) u for a system with `jacobian(x)` and a difference error map."""
+
+    def __init__(self, system, target: np.ndarray, period: float):
+        self.system = system
+        self.target = np.asarray(target, dtype=float)
+        self.period = float(period)  # s between the controller's commands
+        # What a planner carries from one command to the next (its last plan, per point):
+        # the runner makes one model per episode, so it starts empty with each.
+        self.memory: dict = {}
+
+    def start(self, e: np.ndarray, f: np.ndarray, copies: int) -> PlanState:
+        """`copies` plan states per point (N = B copies, point-major) at the state whose
+        error is e (B, n), with the drift f (B, n)."""
+        x = self.target - e  # the difference inverted: e = x_d - x, angles up to 2 pi
+        return PlanState(np.repeat(x, copies, axis=0), np.repeat(f, copies, axis=0))
+
+    def error(self, s: PlanState) -> np.ndarray:
+        return self.system.error(self.target, s.x)
+
+    def jacobian(self, s: PlanState) -> np.ndarray:
+        return self.system.jacobian(s.x)
+
+    def advance(self, s: PlanState, J: np.ndarray, u: np.ndarray, h: float) -> PlanState:
+        """One Euler step of h seconds under inputs u (N, m), J (N, n, m) at s."""
+        return PlanState(s.x + h * (s.f + bmv(J, u)), s.f)

@@ -1,0 +1,174 @@
+"""The planning controllers (nsa.control.mpc) on the kinematic unicycle and its model."""
+
+import numpy as np
+import pytest
+
+from nsa.control import IKC, MPC, NSA, NSAMPC, InputLimits, controller_class
+from nsa.control.mpc import into_limits, weighted_v
+from nsa.errors import ControllerError
+from nsa.kinematic import simulate
+from nsa.linalg import bmv, null_direction
+from nsa.spec import benchmark_path, load_benchmark
+from nsa.systems import Unicycle, get_system
+
+UNICYCLE = Unicycle()
+TARGET = np.zeros(3)
+GAINS = {"K": (1.0, 1.0, 1.0), "kK": 0.35}
+NSA_GAINS = {**GAINS, "kN": 2.1, "orient_band": 0.1}
+RNG = np.random.default_rng(3)
+
+
+def wheel_limits(x: np.ndarray, bound: float = 10.0) -> InputLimits:
+    """The unicycle's wheel-speed box, |wheel| <= bound rad/s, at the states x (B, 3)."""
+    B = len(x)
+    G = np.broadcast_to(UNICYCLE.input_map, (B, *UNICYCLE.input_map.shape))
+    return InputLimits(G, np.zeros((B, 2)), np.full((B, 2), -bound), np.full((B, 2), bound))
+
+
+def plan_inputs(controller, x, limited=True):
+    """The controller's command at the states x on the unicycle's own model, within its
+    wheel limits or without any."""
+    e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
+    model = UNICYCLE.prediction(None, TARGET, 0.02)
+    limits = wheel_limits(x) if limited else None
+    return controller.command(e, J, np.zeros_like(e), limits, model)
+
+
+def random_states(B: int) -> np.ndarray:
+    return np.column_stack([RNG.uniform(-2, 2, (B, 2)), RNG.uniform(-np.pi, np.pi, B)])
+
+
+def test_the_weighted_value_weighs_the_null_part_of_lambda():
+    e = RNG.normal(size=(50, 3))
+    J = UNICYCLE.jacobian(random_states(50))
+    t = null_direction.batch(J)
+    null = np.einsum("bi,bi->b", t, e) ** 2
+    np.testing.assert_allclose(weighted_v.batch(e, J, np.ones(3), 0.0), 0.5 * (e**2).sum(-1))
+    np.testing.assert_allclose(
+        weighted_v.batch(e, J, np.ones(3), 3.0), 0.5 * ((e**2).sum(-1) + 3.0 * null)
+    )
+
+
+@pytest.mark.parametrize("constrain", [True, False])
+def test_every_knot_of_the_plan_respects_the_limits_when_constrained(constrain):
+    x = random_states(40)
+    controller = NSAMPC(**NSA_GAINS, spread=2.0, constrain=constrain)
+    e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
+    limits = wheel_limits(x, bound=2.0)
+    model = UNICYCLE.prediction(None, TARGET, 0.02)
+    plan, _ = controller.plan(e, J, np.zeros_like(e), limits, model)
+    wheels = np.einsum("ij,bkj->bki", UNICYCLE.input_map, plan)
+    inside = np.abs(wheels) <= 2.0 * (1 + 1e-12)
+    if constrain:
+        assert inside.all()
+    else:  # the test can fail: unconstrained plans leave the box
+        assert not inside.all()
+
+
+def test_a_one_knot_plan_on_v_alone_keeps_nsas_direction():
+    """With one knot and the cost V at its end, V does not change along NSA's avoidance
+    term to first order (it is orthogonal to lambda), so the plan keeps NSA's command
+    direction; plain MPC's, planned from IKC, is not it."""
+    x = np.array([[0.0, 1.0, 0.3], [0.5, -1.2, -0.2], [-1.0, 0.4, 0.1]])  # near the trap
+    e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
+    nsa = NSA(**NSA_GAINS).command(e, J, np.zeros_like(e))
+    settings = dict(knots=1, plan_horizon=0.01, running=0.0, effort=0.0, spread=0.01)
+    planned = plan_inputs(NSAMPC(**NSA_GAINS, avoid=0.0, **settings), x, limited=False)[0]
+    plain = plan_inputs(MPC(**GAINS, **settings), x, limited=False)[0]
+
+    def cosine(a, b):
+        return np.einsum("bi,bi->b", a, b) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)
+
+    assert (cosine(planned, nsa) > 0.999).all()
+    assert (cosine(plain, nsa) < 0.9).all()
+
+
+def test_the_plan_leaves_a_start_that_traps_ikc():
+    """On the null line of J+ (the position error sideways, the heading at the target's),
+    IKC's command is zero; NSA-MPC leaves the line and brings V down."""
+    x0 = np.array([[0.0, 1.0, 0.0]])
+    model = UNICYCLE.prediction(None, TARGET, 0.02)
+    controller = NSAMPC(**NSA_GAINS)
+
+    def command(e, J, f):
+        x = TARGET - e
+        return controller.command(e, J, f, wheel_limits(x), model)[0]
+
+    trapped = simulate(UNICYCLE, IKC(**GAINS).command, x0, TARGET, 3.0, dt=0.02)
+    left = simulate(UNICYCLE, command, x0, TARGET, 3.0, dt=0.02)
+    np.testing.assert_allclose(trapped, x0, atol=1e-12)
+    e = UNICYCLE.error(TARGET, left)[0]
+    assert np.linalg.norm(e[:2]) < 0.5  # from 1 m, sideways
+    assert (e**2).sum() < 0.75 * (x0**2).sum()  # V fell, turn included
+
+
+def test_a_plan_depends_on_its_point_alone():
+    """Planned together or one by one, bit for bit: a sweep plans the same chunked or not."""
+    x = random_states(7)
+    controller = NSAMPC(**NSA_GAINS)
+    together = plan_inputs(controller, x)[0]
+    alone = np.concatenate([plan_inputs(controller, x[i : i + 1])[0] for i in range(7)])
+    np.testing.assert_array_equal(together, alone)
+    np.testing.assert_array_equal(plan_inputs(controller, x)[0], together)  # rerun
+
+
+def test_the_planner_never_returns_a_plan_dearer_than_its_nominal():
+    x = random_states(30)
+    e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
+    limits = wheel_limits(x)
+
+    def plan(controller):  # each on a model of its own: a first command, with no last plan
+        model = UNICYCLE.prediction(None, TARGET, 0.02)
+        return controller.plan(e, J, np.zeros_like(e), limits, model)
+
+    plan_, costs = plan(NSAMPC(**NSA_GAINS))
+    nominal, nominal_costs = plan(NSAMPC(**NSA_GAINS, iterations=0))
+    assert (costs <= nominal_costs).all() and (costs < nominal_costs).any()
+    nsa = NSA(**NSA_GAINS).command(e, J, 0 * e)  # the nominal's first knot, in the limits
+    np.testing.assert_array_equal(nominal[:, 0], into_limits(nsa[:, None], limits)[:, 0])
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"knots": 0},
+        {"samples": 2.5},
+        {"iterations": -1},
+        {"spread": 0.0},
+        {"shrink": 1.5},
+        {"plan_horizon": float("inf")},
+        {"effort": -1.0},
+        {"avoid": -0.1},
+        {"constrain": 1},
+    ],
+)
+def test_bad_planner_settings_are_rejected(bad):
+    with pytest.raises(ValueError, match="nsa_mpc"):
+        NSAMPC(**NSA_GAINS, **bad)
+
+
+def test_a_planner_needs_the_model_and_a_system_that_declares_one(tmp_path):
+    x = random_states(2)
+    e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
+    with pytest.raises(ValueError, match="model of the plant"):
+        MPC(**GAINS).command(e, J, np.zeros_like(e))
+    assert controller_class("nsa_mpc") is NSAMPC and controller_class("mpc") is MPC
+    robot = get_system("tailed_robot")
+    text = benchmark_path(robot, "flight").read_text().replace("ceiling = ", "# ")
+    spec = tmp_path / "b.toml"
+    spec.write_text(text + '\n[controllers.plan]\ntype = "mpc"\nK = [1.0, 1.0, 1.0]\n')
+    bench = load_benchmark(spec)
+    with pytest.raises(ControllerError, match="does not declare yet"):
+        bench.check(bench.make_system(robot))
+
+
+def test_the_model_predicts_the_kinematics_it_declares():
+    """One Euler step of the model is xdot = f + J(x) u."""
+    x = random_states(5)
+    u, f = RNG.normal(size=(5, 2)), RNG.normal(size=(5, 3))
+    model = UNICYCLE.prediction(None, TARGET, 0.02)
+    s = model.start(UNICYCLE.error(TARGET, x), f, 1)
+    J = model.jacobian(s)
+    np.testing.assert_allclose(J, UNICYCLE.jacobian(x))
+    after = model.advance(s, J, u, 0.01)
+    np.testing.assert_allclose(after.x, x + 0.01 * (f + bmv(J, u)))
