@@ -337,11 +337,8 @@ def checked_command(
     `live` point (B,) is a broken controller, not a batch of singular points, and fails
     the run as a raising one does; at some points only, those points diverge. A planning
     controller (`predicts`) is given the `model` of the plant too."""
-    u = (
-        controller.command(e, J, f, limits, model)
-        if controller.predicts
-        else (controller.command(e, J, f, limits))
-    )
+    planning = (model,) if controller.predicts else ()
+    u = controller.command(e, J, f, limits, *planning)
     u, events = u if isinstance(u, tuple) else (u, None)
     u = np.asarray(u)
     if u.shape != (len(e), m):
