@@ -140,6 +140,7 @@ def test_the_planner_never_returns_a_plan_dearer_than_its_nominal():
         {"effort": -1.0},
         {"avoid": -0.1},
         {"constrain": 1},
+        {"seed": True},
     ],
 )
 def test_bad_planner_settings_are_rejected(bad):

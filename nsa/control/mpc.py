@@ -13,11 +13,14 @@ weighs the part of the error that no input can reduce now `1 + avoid` times (doc
 "NSA-MPC"). The planner is predictive sampling (Howell et al. 2022, MuJoCo MPC): from a
 nominal plan, `iterations` rounds each try `samples` plans around the best so far, spread
 over `spread` of each input's range and `shrink`ing each round, and keep the cheapest; the
-nominal is the base law (IKC for `mpc`, NSA for `nsa_mpc`) run on the model. A plan is
-never dearer than its nominal on the model (elitism), so the NSA ingredients' effect is
-measurable one by one: `warm_start` (NSA's nominal, or IKC's), `avoid` (the cost's null
-weight) and `constrain` (every knot scaled into the actuators' limits, as the runner
-scales a command; off, the runner limits only what is sent).
+nominal is the base law (IKC for `mpc`, NSA for `nsa_mpc`) run on the model, and every
+plan is followed by that law over a `tail`, its cost to go. A plan is never dearer than its
+nominal on the model (elitism), and the last command's plan, moved on by the time since
+(the model's `period`), competes with it, so that the commands follow a plan rather than
+chatter. The NSA ingredients' effect is measurable one by one: `warm_start` (NSA's
+nominal, or IKC's), `avoid` (the cost's null weight) and `constrain` (every knot scaled
+into the actuators' limits, as the runner scales a command; off, the runner limits only
+what is sent).
 
 The samples' perturbations are one fixed table drawn from `seed`, the same for every point
 and every step: a plan depends on its point alone, so a sweep gives the same commands
@@ -127,7 +130,7 @@ class Planning:
 
     plan_horizon: float = 1.0  # s
     knots: int = 10
-    tail: float = 2.0  # s: the base law's, after the plan
+    tail: float = 2.0  # s: the base law's, after the plan, in whole knots
     samples: int = 32
     iterations: int = 3
     spread: float = 0.5
@@ -143,10 +146,13 @@ class Planning:
 
     def __post_init__(self):
         super().__post_init__()
-        counts = {"knots": self.knots, "samples": self.samples, "iterations": self.iterations}
-        for what, count in {**counts, "seed": self.seed}.items():
-            if not isinstance(count, int) or count < (0 if what in ("iterations", "seed") else 1):
-                raise ValueError(f"{self.name}: {what} must be a whole number >= 1, got {count!r}")
+        least = {"knots": 1, "samples": 1, "iterations": 0, "seed": 0}
+        for what, low in least.items():
+            count = getattr(self, what)
+            if isinstance(count, bool) or not isinstance(count, int) or count < low:
+                raise ValueError(
+                    f"{self.name}: {what} must be a whole number >= {low}, got {count!r}"
+                )
         positive = {"plan_horizon": self.plan_horizon, "spread": self.spread}
         if (
             not all(0 < v < np.inf for v in positive.values())
