@@ -336,8 +336,8 @@ def checked_command(
     shape would otherwise broadcast silently, or fail deep in the runner. A u finite at no
     `live` point (B,) is a broken controller, not a batch of singular points, and fails
     the run as a raising one does; at some points only, those points diverge. A planning
-    controller (`predicts`) is given the `model` of the plant too."""
-    planning = (model,) if controller.predicts else ()
+    controller (`predicts`) is given the `model` of the plant too, where there is one."""
+    planning = () if model is None else (model,)
     u = controller.command(e, J, f, limits, *planning)
     u, events = u if isinstance(u, tuple) else (u, None)
     u = np.asarray(u)
@@ -434,7 +434,9 @@ def _closed_loop(
     command = np.zeros((B, model.nu))
     fault = None  # the controller's failure, if it fails as a whole
     # a planner's model of the plant: one per episode, which carries its last plan
-    plant = system.prediction(batch, target, hold * system.dt) if controller.predicts else None
+    # (getattr: the runner also runs command-only objects, such as the ceiling's follower)
+    planner = getattr(controller, "predicts", False)
+    plant = system.prediction(batch, target, hold * system.dt) if planner else None
 
     for k in range(steps + 1):
         diverged = failures.diverged
