@@ -282,7 +282,7 @@ class NSAMPC(Planning, NSA):
     """NSA-MPC: the planner from NSA's command (NSA's gains) with the null weight `avoid`
     in its cost; `warm_start = false` plans from IKC's command instead (K, kK)."""
 
-    avoid: float = 1.0
+    avoid: float = 100.0
     warm_start: bool = True
 
     name = "nsa_mpc"
