@@ -43,8 +43,6 @@ from nsa.control.nsa import NSA
 from nsa.limits import feedback_share
 from nsa.linalg import matvec, pinv_mv
 
-SUBSTEPS = 4  # Euler steps of the model per knot: a knot's motion to second order
-
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8, f8[:])", "(n),(n,m),(n),()->()")
 def weighted_v(e, J, K, avoid, v):
@@ -129,10 +127,11 @@ class Planning:
     """The planner's settings, shared by `mpc` and `nsa_mpc` (the module's docstring)."""
 
     plan_horizon: float = 1.0  # s
-    knots: int = 10
+    knots: int = 5
+    substeps: int = 2  # the model's Euler steps per knot
     tail: float = 2.0  # s: the base law's, after the plan, in whole knots
-    samples: int = 32
-    iterations: int = 3
+    samples: int = 16
+    iterations: int = 2
     spread: float = 0.5
     shrink: float = 0.5
     running: float = 1.0
@@ -146,7 +145,7 @@ class Planning:
 
     def __post_init__(self):
         super().__post_init__()
-        least = {"knots": 1, "samples": 1, "iterations": 0, "seed": 0}
+        least = {"knots": 1, "substeps": 1, "samples": 1, "iterations": 0, "seed": 0}
         for what, low in least.items():
             count = getattr(self, what)
             if isinstance(count, bool) or not isinstance(count, int) or count < low:
@@ -196,7 +195,7 @@ class Planning:
         def run(U, S):
             """The inputs (B, S, H + T, m) and cost (B, S) of S plans per point: the
             inputs U (B, S, H, m) over the knots (None: the base law's), then the base
-            law over the tail, each knot's input held over SUBSTEPS Euler steps."""
+            law over the tail, each knot's input held over `substeps` Euler steps."""
             rows = np.repeat(np.arange(B), S)
             s, fs = model.start(e, f, S), f[rows]
             seen = None if limits is None else limits.take(rows)
@@ -211,8 +210,9 @@ class Planning:
                 E.append(ek)
                 Js.append(Jk)
                 inputs.append(u)
-                for sub in range(SUBSTEPS):
-                    s = model.advance(s, Jk if sub == 0 else model.jacobian(s), u, h / SUBSTEPS)
+                for sub in range(self.substeps):
+                    Jsub = Jk if sub == 0 else model.jacobian(s)
+                    s = model.advance(s, Jsub, u, h / self.substeps)
             E.append(model.error(s))
             Js.append(model.jacobian(s))
             E = np.stack(E, axis=1).reshape(B, S, H + T + 1, n)
