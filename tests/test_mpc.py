@@ -8,7 +8,8 @@ from nsa.control.mpc import into_limits, weighted_v
 from nsa.errors import ControllerError
 from nsa.kinematic import simulate
 from nsa.linalg import bmv, null_direction
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.model_error import prediction_error
+from nsa.spec import benchmark_path, default_benchmark, load_benchmark
 from nsa.systems import Unicycle, get_system
 
 UNICYCLE = Unicycle()
@@ -173,3 +174,18 @@ def test_the_model_predicts_the_kinematics_it_declares():
     np.testing.assert_allclose(J, UNICYCLE.jacobian(x))
     after = model.advance(s, J, u, 0.01)
     np.testing.assert_allclose(after.x, x + 0.01 * (f + bmv(J, u)))
+
+
+@pytest.mark.parametrize("name", ["unicycle", "underwater_vehicle", "underwater_heave"])
+def test_the_model_follows_the_simulated_motion_over_a_plan(name):
+    """A held input over 1 s, on the physics and on the model from what the controller saw:
+    the prediction misses by less than three quarters of the motion, per measure (a
+    vehicle starting at rest in a current misses most: it takes the current's speed over
+    seconds, the model at once). A J or a drift of the wrong sign misses by more than the
+    motion itself."""
+    cls = get_system(name)
+    bench = default_benchmark(cls)
+    system = bench.make_system(cls)
+    x0 = bench.initial_states(system)[::7][:4]
+    error, moved = prediction_error(system, bench, x0, 1.0)
+    assert (np.median(error, axis=0) < 0.75 * np.median(moved, axis=0)).all(), (error, moved)

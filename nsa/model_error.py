@@ -1,0 +1,97 @@
+"""How far a planner's model of the plant (System.prediction) is from the simulated motion.
+
+    python -m nsa.model_error [SYSTEM ...] [--horizon 1.0] [--starts 8]
+
+From starts of a system's default benchmark, an input held constant (half of what each
+input may take alone within the limits, in a fixed random direction per start) is run by
+the runner on the MuJoCo physics for `horizon` seconds (a planner's plan and its tail are
+of that order), and predicted by the model from what the controller saw at the start: its
+error and the drift it measured. Reports per measure the prediction's error at the horizon
+beside how far the state moved: the model's error over a plan, what NSA-MPC plans with
+(docs/method.md, "NSA-MPC").
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from nsa.control.mpc import input_scale
+from nsa.errors import BenchmarkError
+from nsa.rollout import rollout
+from nsa.spec import default_benchmark
+from nsa.systems import SYSTEMS, get_system
+
+EULER_STEP = 0.002  # s: the prediction's integration step, far below a plan's knots
+
+
+class HeldInput:
+    """A command-only controller: at its first command, half of each input's admissible
+    range along `direction` (B, m), held from then on; it keeps what it saw then."""
+
+    name = "held_input"
+
+    def __init__(self, direction: np.ndarray):
+        self.direction = direction
+        self.u = self.seen = None
+
+    def command(self, e, J, f, limits=None):
+        if self.u is None:
+            self.u = 0.5 * input_scale(limits, *self.direction.shape) * self.direction
+            self.seen = (e.copy(), f.copy())
+        return self.u
+
+
+def prediction_error(system, bench, x0: np.ndarray, horizon: float, seed: int = 0):
+    """(error, moved), each (B, measures) in the measures' units: the model's prediction
+    at `horizon` from the starts x0 against the physics, and the physics' own motion."""
+    rng = np.random.default_rng(seed)
+    direction = rng.normal(size=(len(x0), len(system.input_names)))
+    held = HeldInput(direction / np.linalg.norm(direction, axis=1, keepdims=True))
+    target = bench.target_state(system)
+    run = rollout(system, held, x0, target, horizon, bench.tolerances(system), progress=False)
+    simulated = system.to_internal(run.records["final_state"])
+    e, f = held.seen
+    model = system.prediction(None, target, horizon)
+    s = model.start(e, f, 1)
+    for _ in range(round(horizon / EULER_STEP)):
+        s = model.advance(s, model.jacobian(s), held.u, EULER_STEP)
+    start = target - e
+    error = system.measure(system.error(simulated, target - model.error(s)))
+    moved = system.measure(system.error(simulated, start))
+    return error, moved
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("systems", nargs="*", default=sorted(SYSTEMS))
+    parser.add_argument("--horizon", type=float, default=1.0, help="s")
+    parser.add_argument("--starts", type=int, default=8)
+    args = parser.parse_args(argv)
+    try:
+        for name in args.systems:
+            cls = get_system(name)
+            bench = default_benchmark(cls)
+            system = bench.make_system(cls)
+            if not system.predicts:
+                print(f"{name}: no planning model (System.prediction)")
+                continue
+            starts = bench.initial_states(system)
+            x0 = starts[np.unique(np.linspace(0, len(starts) - 1, args.starts).astype(int))]
+            error, moved = prediction_error(system, bench, x0, args.horizon)
+            cells = ", ".join(
+                f"{m.name} error p50/max {np.median(error[:, j]):.3g}/{error[:, j].max():.3g} "
+                f"{m.unit} of {np.median(moved[:, j]):.3g} moved"
+                for j, m in enumerate(system.measures)
+            )
+            print(f"{name} over {args.horizon:g} s: {cells}")
+    except BenchmarkError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
