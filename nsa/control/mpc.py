@@ -110,15 +110,13 @@ def into_limits(U: np.ndarray, limits: InputLimits) -> np.ndarray:
     """Plans U (B, ..., m) with every knot scaled by the share of it that the limits now
     take (feedback_share, c held): the runner's rule for a command without drift."""
     B, m = U.shape[0], U.shape[-1]
-    rows = U.reshape(B, -1, m)
-    gu = np.einsum("bij,brj->bri", limits.G, rows)
-    c = np.broadcast_to(limits.c[:, None], gu.shape)
-    share = feedback_share(
-        (gu + c).reshape(-1, gu.shape[-1]),
-        c.reshape(-1, gu.shape[-1]),
-        np.broadcast_to(limits.lo[:, None], gu.shape).reshape(-1, gu.shape[-1]),
-        np.broadcast_to(limits.hi[:, None], gu.shape).reshape(-1, gu.shape[-1]),
-    )
+    gu = np.einsum("bij,brj->bri", limits.G, U.reshape(B, -1, m))  # (B, knots, nu)
+
+    def rows(per_point):  # (B, nu) -> one row per knot, (B * knots, nu)
+        return np.broadcast_to(per_point[:, None], gu.shape).reshape(-1, gu.shape[-1])
+
+    c = rows(limits.c)
+    share = feedback_share(gu.reshape(c.shape) + c, c, rows(limits.lo), rows(limits.hi))
     return U * share.reshape(*U.shape[:-1], 1)
 
 
