@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 
-from nsa.control.mpc import input_scale
+from nsa.control.mpc import input_scale, into_limits
 from nsa.errors import BenchmarkError
 from nsa.rollout import rollout
 from nsa.spec import default_benchmark
@@ -29,38 +29,44 @@ EULER_STEP = 0.002  # s: the prediction's integration step, far below a plan's k
 
 class HeldInput:
     """A command-only controller: at its first command, half of each input's admissible
-    range along `direction` (B, m), held from then on; it keeps what it saw then."""
+    range along `direction` (B, m), held from then on. It is handed the model of the plant
+    as a planner is (the runner makes it from the simulation), and starts the model's
+    prediction from what it saw then."""
 
     name = "held_input"
+    predicts = True
 
     def __init__(self, direction: np.ndarray):
         self.direction = direction
-        self.u = self.seen = None
+        self.u = self.start = self.model = self.limits = None
 
-    def command(self, e, J, f, limits=None):
+    def command(self, e, J, f, limits, model):
         if self.u is None:
             self.u = 0.5 * input_scale(limits, *self.direction.shape) * self.direction
-            self.seen = (e.copy(), f.copy())
+            self.model, self.limits = model, limits
+            self.start = model.start(e, f, 1)
         return self.u
 
 
 def prediction_error(system, bench, x0: np.ndarray, horizon: float, seed: int = 0):
     """(error, moved), each (B, measures) in the measures' units: the model's prediction
-    at `horizon` from the starts x0 against the physics, and the physics' own motion."""
+    at `horizon` from the starts x0 against the physics, and the physics' own motion.
+    Where the model's limits move with its state (a joint nearing its stop), the held
+    input is scaled into them at each predicted state, as the runner scales it."""
     rng = np.random.default_rng(seed)
     direction = rng.normal(size=(len(x0), len(system.input_names)))
     held = HeldInput(direction / np.linalg.norm(direction, axis=1, keepdims=True))
     target = bench.target_state(system)
     run = rollout(system, held, x0, target, horizon, bench.tolerances(system), progress=False)
     simulated = system.to_internal(run.records["final_state"])
-    e, f = held.seen
-    model = system.prediction(None, target, horizon)
-    s = model.start(e, f, 1)
+    model, s = held.model, held.start
     for _ in range(round(horizon / EULER_STEP)):
-        s = model.advance(s, model.jacobian(s), held.u, EULER_STEP)
-    start = target - e
-    error = system.measure(system.error(simulated, target - model.error(s)))
-    moved = system.measure(system.error(simulated, start))
+        u = held.u
+        if model.limits_vary:
+            u = into_limits(u[:, None], model.limits(s, held.limits))[:, 0]
+        s = model.advance(s, model.jacobian(s), u, EULER_STEP)
+    error = system.measure(system.error(simulated, model.state(s)))
+    moved = system.measure(system.error(simulated, model.state(held.start)))
     return error, moved
 
 

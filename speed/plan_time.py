@@ -1,15 +1,16 @@
-"""The planners' time per command for one robot on one core, against the control period.
+"""The planners' time per plan for one robot on one core, against the time between plans.
 
-    python speed/plan_time.py [--systems unicycle,underwater_vehicle] [--period 0.02]
-                              [--starts 5] [--repeats 20] [--json FILE]
+    python speed/plan_time.py [--systems unicycle,underwater_vehicle] [--starts 5]
+                              [--repeats 20] [--json FILE]
 
-A robot plans on board: one plan per control period, for itself alone. For every system
-that declares a planning model (System.prediction), at the first --starts starts of its
-default benchmark, one Batch of one simulation is placed at each start as the runner
-places it, and `command` is timed there for `nsa_mpc` and `mpc` with their default
-settings (the gains of the benchmark's `nsa` and `ikc`), beside NSA's own command, the
-baseline. Each is called once untimed (compiling or loading, first-touch), then --repeats
-times round-robin over the three, on one thread (numba's and BLAS's pinned before import).
+A robot plans on board, for itself alone: a plan must fit the time between plans (the
+control period, or the planner's `replan`). For every system with a benchmark that runs
+both planners (labels `nsa_mpc` and `mpc`, beside `nsa`), at its first --starts starts,
+one Batch of one simulation is placed at each start as the runner places it, and a plan
+(`command`, from no plan kept) is timed there for `nsa_mpc` and `mpc` as the benchmark
+sets them, beside NSA's own command, the baseline. Each is called once untimed (compiling
+or loading, first-touch), then --repeats times round-robin over the three, on one thread
+(numba's and BLAS's pinned before import).
 Prints per system the median and min-max of milliseconds per command, the share of the
 period each planner takes, and its ratio to NSA's command; --json writes every number.
 """
@@ -32,9 +33,9 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import spread  # noqa: E402
 
-from nsa.control import MPC, NSAMPC, InputLimits  # noqa: E402
+from nsa.control import InputLimits  # noqa: E402
 from nsa.gl import import_mujoco  # noqa: E402
-from nsa.spec import default_benchmark  # noqa: E402
+from nsa.spec import benchmark_files, load_benchmark  # noqa: E402
 from nsa.systems import SYSTEMS  # noqa: E402
 
 mujoco = import_mujoco()
@@ -54,20 +55,28 @@ def placed(system, bench, x0):
     return batch, obs, limits, target
 
 
-def time_system(name: str, period: float, starts: int, repeats: int) -> dict | None:
+def planner_benchmark(cls):
+    """The system's benchmark that runs both planners (`nsa_mpc` and `mpc` labels), the
+    first by name; None if it has none."""
+    for path in benchmark_files(cls).values():
+        bench = load_benchmark(path)
+        if {"nsa", "nsa_mpc", "mpc"} <= set(bench.controllers):
+            return bench
+    return None
+
+
+def time_system(name: str, starts: int, repeats: int) -> dict | None:
+    """The planners of the system's planner benchmark, as it runs them, timed against the
+    time between their plans (its control period, or the planner's `replan`)."""
     cls = SYSTEMS[name]
-    bench = default_benchmark(cls)
-    system = bench.make_system(cls)
-    if not system.predicts:
+    bench = planner_benchmark(cls)
+    if bench is None:
         return None
+    system = bench.make_system(cls)
     laws = bench.build_controllers()
-    nsa = next(c for c in laws.values() if c.name == "nsa")
-    ikc = next(c for c in laws.values() if c.name == "ikc")
-    controllers = {
-        "nsa": nsa,
-        "nsa_mpc": NSAMPC(**nsa.params()),
-        "mpc": MPC(K=ikc.K, kK=ikc.kK),
-    }
+    controllers = {label: laws[label] for label in ("nsa", "nsa_mpc", "mpc")}
+    period = bench.sensing.control_period or system.dt
+    between = {k: max(period, controllers[k].replan) for k in ("nsa_mpc", "mpc")}
     times = {label: [] for label in controllers}
     for x0 in bench.initial_states(system)[:starts]:
         batch, obs, limits, target = placed(system, bench, x0)
@@ -77,6 +86,8 @@ def time_system(name: str, period: float, starts: int, repeats: int) -> dict | N
         def call(label):
             c = controllers[label]
             extra = (models[label],) if c.predicts else ()
+            if c.predicts:
+                models[label].memory.clear()  # a plan each time, not a plan followed
             start = time.perf_counter()
             c.command(e, obs.J, obs.f, limits, *extra)
             return time.perf_counter() - start
@@ -88,33 +99,37 @@ def time_system(name: str, period: float, starts: int, repeats: int) -> dict | N
                 times[label].append(call(label))
     ms = {label: spread(np.array(t) * 1e3) for label, t in times.items()}
     return {
+        "benchmark": bench.name,
+        "ms_between_plans": {k: v * 1e3 for k, v in between.items()},
         "ms_per_command": ms,
-        "share_of_period": {k: ms[k]["median"] / (period * 1e3) for k in ("nsa_mpc", "mpc")},
-        "ratio_to_nsa": {k: ms[k]["median"] / ms["nsa"]["median"] for k in ("nsa_mpc", "mpc")},
+        "share_of_period": {k: ms[k]["median"] / (between[k] * 1e3) for k in between},
+        "ratio_to_nsa": {k: ms[k]["median"] / ms["nsa"]["median"] for k in between},
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--systems", default=",".join(sorted(SYSTEMS)))
-    parser.add_argument("--period", type=float, default=0.02, help="s between commands")
     parser.add_argument("--starts", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    out = {"period_s": args.period, "systems": {}}
+    out = {"systems": {}}
     for name in args.systems.split(","):
-        result = time_system(name, args.period, args.starts, args.repeats)
+        result = time_system(name, args.starts, args.repeats)
         if result is None:
-            print(f"{name}: no planning model (System.prediction)")
+            print(f"{name}: no benchmark with the planners (nsa_mpc and mpc labels)")
             continue
         out["systems"][name] = result
         ms = result["ms_per_command"]
         cells = ", ".join(
             f"{k} {v['median']:.2f} ms ({v['min']:.2f}-{v['max']:.2f})" for k, v in ms.items()
         )
-        share = ", ".join(f"{k} {v:.0%}" for k, v in result["share_of_period"].items())
-        print(f"{name}: {cells}; of the {args.period * 1e3:.0f} ms period: {share}")
+        share = ", ".join(
+            f"{k} {v:.0%} of {result['ms_between_plans'][k]:.0f} ms"
+            for k, v in result["share_of_period"].items()
+        )
+        print(f"{name} ({result['benchmark']}): {cells}; of the time between plans: {share}")
     print(json.dumps(out))
     if args.json:
         args.json.write_text(json.dumps(out, indent=1) + "\n")

@@ -192,12 +192,13 @@ def test_the_loop_parts_script_splits_the_closed_loop(tmp_path):
 def test_the_planning_time_script_reports_each_planner_against_the_period(tmp_path):
     out = tmp_path / "plan.json"
     proc = run_python(
-        ROOT / "speed" / "plan_time.py", "--systems", "unicycle,tailed_robot",
+        ROOT / "speed" / "plan_time.py", "--systems", "unicycle,floating_arm",
         "--starts", "1", "--repeats", "1", "--json", out,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "tailed_robot: no planning model" in proc.stdout
+    assert "floating_arm: no benchmark with the planners" in proc.stdout
     result = json.loads(out.read_text())["systems"]["unicycle"]
+    assert result["benchmark"] == "mpc" and result["ms_between_plans"]["nsa_mpc"] == 20.0
     assert set(result["ms_per_command"]) == {"nsa", "nsa_mpc", "mpc"}
     for spread in result["ms_per_command"].values():
         assert 0 < spread["min"] <= spread["median"] <= spread["max"]

@@ -17,10 +17,12 @@ nominal is the base law (IKC for `mpc`, NSA for `nsa_mpc`) run on the model, and
 plan is followed by that law over a `tail`, its cost to go. A plan is never dearer than its
 nominal on the model (elitism), and the last command's plan, moved on by the time since
 (the model's `period`), competes with it, so that the commands follow a plan rather than
-chatter. The NSA ingredients' effect is measurable one by one: `warm_start` (NSA's
-nominal, or IKC's), `avoid` (the cost's null weight) and `constrain` (every knot scaled
-into the actuators' limits, as the runner scales a command; off, the runner limits only
-what is sent).
+chatter. With `replan` the planner plans only every `replan` seconds and follows its plan
+in between (a robot whose control rate is faster than its planning). The NSA
+ingredients' effect is measurable one by one: `warm_start` (NSA's nominal, or IKC's),
+`avoid` (the cost's null weight) and `constrain` (every knot scaled into the actuators'
+limits, as the runner scales a command, at its predicted state where the model's limits
+move with it: a joint nearing its stop; off, the runner limits only what is sent).
 
 The samples' perturbations are one fixed table drawn from `seed`, the same for every point
 and every step: a plan depends on its point alone, so a sweep gives the same commands
@@ -120,6 +122,17 @@ def into_limits(U: np.ndarray, limits: InputLimits) -> np.ndarray:
     return U * share.reshape(*U.shape[:-1], 1)
 
 
+def moved_on(plan: np.ndarray, age: np.ndarray, dt: float, h: float):
+    """A plan (B, knots, m) whose first knot has run `age` (B,) s, `dt` s later: a copy
+    whose first knot is dropped wherever a knot's time `h` has passed (the last then
+    repeats), and the new ages."""
+    plan, age = plan.copy(), age + dt
+    while (due := age >= h * (1 - 1e-9)).any():
+        plan[due] = np.concatenate([plan[due, 1:], plan[due, -1:]], axis=1)
+        age[due] -= h
+    return plan, age
+
+
 @dataclass(frozen=True)
 class Planning:
     """The planner's settings, shared by `mpc` and `nsa_mpc` (the module's docstring)."""
@@ -137,6 +150,7 @@ class Planning:
     effort: float = 0.0
     constrain: bool = True
     seed: int = 0
+    replan: float = 0.0  # s between plans; in between, the last plan is followed (0: each command)
 
     predicts: ClassVar[bool] = True  # the runner passes the model (System.prediction)
     avoid_weight: ClassVar[float] = 0.0  # the cost's null weight: nsa_mpc's `avoid`
@@ -155,10 +169,12 @@ class Planning:
             not all(0 < v < np.inf for v in positive.values())
             or not 0 < self.shrink <= 1
             or not 0 <= self.tail < np.inf
+            or not 0 <= self.replan < np.inf
         ):
             raise ValueError(
-                f"{self.name}: need plan_horizon > 0, spread > 0, 0 < shrink <= 1 and "
-                f"tail >= 0, got {positive | {'shrink': self.shrink, 'tail': self.tail}}"
+                f"{self.name}: need plan_horizon > 0, spread > 0, 0 < shrink <= 1, "
+                f"tail >= 0 and replan >= 0, got "
+                f"{positive | {'shrink': self.shrink, 'tail': self.tail, 'replan': self.replan}}"
             )
         weights = (self.running, self.terminal, self.effort, self.avoid_weight)
         if not all(0 <= w < np.inf for w in weights):
@@ -173,11 +189,21 @@ class Planning:
         kept its nominal (the event `plan_kept_nominal`)."""
         if model is None:
             raise ValueError(f"{self.name} plans on a model of the plant (System.prediction)")
+        last = model.memory.get(self.name)
+        if last is not None and last[2] + model.period < self.replan * (1 - 1e-9):
+            # not yet time to plan again: the last plan, moved on by the time since
+            plan, age = moved_on(*last[:2], model.period, self.knot_time)
+            model.memory[self.name] = (plan, age, last[2] + model.period)
+            first = plan[:, :1]
+            if self.constrain and limits is not None:  # within the limits as they are now
+                first = into_limits(first, limits)
+            return first[:, 0], {"plan_kept_nominal": np.zeros(len(e), dtype=bool)}
         plan, cost, kept = self._plan(e, J, f, limits, model)
         return plan[:, 0], {"plan_kept_nominal": kept}
 
     def plan(self, e, J, f, limits, model) -> tuple[np.ndarray, np.ndarray]:
-        """The cheapest plan found (B, knots, m) and its cost C (B,) on the model."""
+        """The cheapest plan found (B, knots, m), each knot as the model ran it (within the
+        limits at its predicted state), and its cost C (B,) on the model."""
         return self._plan(e, J, f, limits, model)[:2]
 
     def _plan(self, e, J, f, limits, model):
@@ -187,30 +213,44 @@ class Planning:
         weights = np.array([h, self.running, self.terminal, self.effort, self.avoid_weight])
         K = np.asarray(self.K)
 
-        def limited(U):
-            return into_limits(U, limits) if self.constrain and limits is not None else U
+        def limited(U, within=limits):
+            """U (P, ..., m) scaled into the limits `within` of its P points, if constrained."""
+            return into_limits(U, within) if self.constrain and within is not None else U
 
         def run(U, S):
             """The inputs (B, S, H + T, m) and cost (B, S) of S plans per point: the
             inputs U (B, S, H, m) over the knots (None: the base law's), then the base
-            law over the tail, each knot's input held over `substeps` Euler steps."""
+            law over the tail, each knot's input held over `substeps` Euler steps. Where
+            the model's limits move with its state, every input is scaled into those at
+            its predicted state at each step, as the runner scales each command (U's first
+            knot is within today's already)."""
             rows = np.repeat(np.arange(B), S)
-            s, fs = model.start(e, f, S), f[rows]
-            seen = None if limits is None else limits.take(rows)
+            s = model.start(e, f, S)
+            now = None if limits is None else limits.take(rows)
+            ahead = now is not None and model.limits_vary
             E, Js, inputs = [], [], []
             for k in range(H + T):
-                ek, Jk = (e[rows], J[rows]) if k == 0 else (model.error(s), model.jacobian(s))
+                if k == 0:
+                    ek, Jk, fk, lk = e[rows], J[rows], f[rows], now
+                else:
+                    ek, Jk, fk = model.error(s), model.jacobian(s), model.drift(s)
+                    lk = model.limits(s, now) if ahead else now
                 if U is not None and k < H:
                     u = U[:, :, k].reshape(B * S, m)
+                    if ahead and k > 0:
+                        u = limited(u[:, None], lk)[:, 0]
                 else:
-                    u = limited(self.nominal(ek, Jk, fs, seen).reshape(B, S, 1, m))
-                    u = u.reshape(B * S, m)
+                    u = limited(self.nominal(ek, Jk, fk, lk)[:, None], lk)[:, 0]
                 E.append(ek)
                 Js.append(Jk)
                 inputs.append(u)
                 for sub in range(self.substeps):
-                    Jsub = Jk if sub == 0 else model.jacobian(s)
-                    s = model.advance(s, Jsub, u, h / self.substeps)
+                    Jsub, usub = Jk, u
+                    if sub > 0:
+                        Jsub = model.jacobian(s)
+                        if ahead:  # a joint nearing its stop within the knot slows
+                            usub = limited(u[:, None], model.limits(s, now))[:, 0]
+                    s = model.advance(s, Jsub, usub, h / self.substeps)
             E.append(model.error(s))
             Js.append(model.jacobian(s))
             E = np.stack(E, axis=1).reshape(B, S, H + T + 1, n)
@@ -229,16 +269,12 @@ class Planning:
         # then repeats), so that no plan can put off its work for ever. `age` is the time
         # each point's plan has spent in its first knot.
         age = np.zeros(B)
-        last, last_age = model.memory.get(self.name, (None, None))
+        last, last_age, _ = model.memory.get(self.name, (None, None, None))
         if last is not None and last.shape == best.shape:
-            last, last_age = last.copy(), last_age + model.period
-            while (due := last_age >= h * (1 - 1e-9)).any():
-                last[due] = np.concatenate([last[due, 1:], last[due, -1:]], axis=1)
-                last_age[due] -= h
-            last = limited(last[:, None])
-            _, costs = run(last, 1)
+            last, last_age = moved_on(last, last_age, model.period, h)
+            ran, costs = run(limited(last[:, None]), 1)
             better = costs[:, 0] < best_cost
-            best[better] = last[better, 0]
+            best[better] = ran[better, 0, :H]
             best_cost = np.where(better, costs[:, 0], best_cost)
             age[better] = last_age[better]
             kept &= ~better
@@ -248,16 +284,16 @@ class Planning:
         sigma = self.spread * (near * input_scale(limits, B, m))[:, None, None, :]
         table = perturbations(self.seed, self.iterations, self.samples, H, m)
         for noise in table:
-            tries = limited(best[:, None] + sigma * noise)
-            _, costs = run(tries, self.samples)
+            ran, costs = run(limited(best[:, None] + sigma * noise), self.samples)
             pick = np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=1)
             cheapest = costs[np.arange(B), pick]
             better = cheapest < best_cost
-            best[better] = tries[better, pick[better]]
+            best[better] = ran[better, pick[better], :H]
             best_cost = np.where(better, cheapest, best_cost)
             kept &= ~better
             sigma = sigma * self.shrink
-        model.memory[self.name] = (best.copy(), age)  # samples keep their base's timing
+        # samples keep their base's timing; the plan is new (0 s since it was made)
+        model.memory[self.name] = (best.copy(), age, 0.0)
         return best, best_cost, kept
 
     @property

@@ -5,6 +5,7 @@ of the attitude and of the joints' ranges."""
 
 from __future__ import annotations
 
+import functools
 from typing import ClassVar
 
 import numpy as np
@@ -13,6 +14,8 @@ from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.systems.base import OneData, System
 from nsa.systems.momentum import FreeAttitude, bind_fields
+from nsa.systems.momentum_prediction import MomentumKinematics
+from nsa.systems.momentum_twin import MomentumTwin
 from nsa.systems.stops import KeepsRanges, servo_input_map
 
 mujoco = import_mujoco()
@@ -41,6 +44,27 @@ class FloatingBase(KeepsRanges, System):
     @property
     def input_map(self) -> np.ndarray:
         return self._map
+
+    @property
+    def predicts(self) -> bool:
+        """A planner's model needs the momentum twin, which tabulates two steering joints."""
+        return len(self.servo_joints) == 2
+
+    def prediction(self, sim, target: np.ndarray, period: float) -> MomentumKinematics:
+        """The attitude under the joints' rates, from the twin's tables, the joints read from
+        `sim` when a plan starts (nsa.systems.momentum_prediction)."""
+        if not self.predicts:
+            raise SpecError(
+                f"{self.name}: no planning model yet: the momentum twin tabulates two "
+                f"steering joints, this robot has {len(self.servo_joints)}"
+            )
+        return MomentumKinematics(self, self.twin, sim, target, period)
+
+    @functools.cached_property
+    def twin(self) -> MomentumTwin:
+        """The momentum twin at the model's reference pose (the other shape joints at 0),
+        tabulated once per system (0.4 s)."""
+        return MomentumTwin.of(self, np.zeros(self.n + len(self.setup_names)))
 
     def bind(self, sim, *fields: str) -> None:
         """Register with a Batch the fields the momentum map reads, and `fields`, so that its

@@ -9,9 +9,11 @@ changes J.
 
 A model is bound to a target and to the time between commands, and made once per episode.
 Its plan states are opaque to the planner, which only starts them from an error, asks their
-error and J, and advances them; this module's `StateKinematics` is the model of every
-system whose J depends on the control state alone (System.jacobian) and whose error is the
-difference x_d - x (angles wrapped).
+error, J and drift, and advances them; a model whose input limits move with its state
+(`limits_vary`: a joint nearing its stop) also gives the limits at each predicted state.
+This module's `StateKinematics` is the model of every system whose J depends on the
+control state alone (System.jacobian) and whose error is the difference x_d - x (angles
+wrapped); nsa.systems.momentum_prediction is the free-floating robots'.
 """
 
 from __future__ import annotations
@@ -33,6 +35,10 @@ class PlanState(NamedTuple):
 class StateKinematics:
     """xdot = f + J(x) u for a system with `jacobian(x)` and a difference error map."""
 
+    # The limits measured now hold over the whole plan: J's state moves, the actuators'
+    # ranges do not.
+    limits_vary = False
+
     def __init__(self, system, target: np.ndarray, period: float):
         self.system = system
         self.target = np.asarray(target, dtype=float)
@@ -47,11 +53,18 @@ class StateKinematics:
         x = self.target - e  # the difference inverted: e = x_d - x, angles up to 2 pi
         return PlanState(np.repeat(x, copies, axis=0), np.repeat(f, copies, axis=0))
 
+    def state(self, s: PlanState) -> np.ndarray:
+        """The predicted control states x (N, n)."""
+        return s.x
+
     def error(self, s: PlanState) -> np.ndarray:
         return self.system.error(self.target, s.x)
 
     def jacobian(self, s: PlanState) -> np.ndarray:
         return self.system.jacobian(s.x)
+
+    def drift(self, s: PlanState) -> np.ndarray:
+        return s.f
 
     def advance(self, s: PlanState, J: np.ndarray, u: np.ndarray, h: float) -> PlanState:
         """One Euler step of h seconds under inputs u (N, m), J (N, n, m) at s."""

@@ -118,20 +118,18 @@ class ServoStops:
         rad of its stop (`stopping_speed`, with each joint's braking)."""
         return stopping_speed(distance, self.reaction, self.brake)
 
-    def narrow(self, ranges: np.ndarray, qpos: np.ndarray) -> np.ndarray:
+    def narrow(self, ranges: np.ndarray, q: np.ndarray) -> np.ndarray:
         """ranges (B, nu, 2), a writable copy of the actuators' ranges, narrowed in place and
-        returned: towards a stop at most at the speed it can stop from; past one (pushed
-        there), back in."""
-        q = qpos[:, self.qpos]  # (B, k)
+        returned, at the joints' angles q (B, k): towards a stop at most at the speed it can
+        stop from; past one (pushed there), back in."""
         lo, hi = self.range.T
         a, g = self.actuators, self.gear
         ranges[:, a, 1] = np.minimum(ranges[:, a, 1], g * self.stopping_speed(hi - q))
         ranges[:, a, 0] = np.maximum(ranges[:, a, 0], -g * self.stopping_speed(q - lo))
         return ranges
 
-    def barrier(self, qpos: np.ndarray) -> np.ndarray:
-        """dW/dq (B, k) of the range barrier, per joint of these servos (rad^-1)."""
-        q = qpos[:, self.qpos]
+    def barrier(self, q: np.ndarray) -> np.ndarray:
+        """dW/dq (B, k) of the range barrier at the joints' angles q (B, k) (rad^-1)."""
         lo, hi = self.range.T
         half = (hi - lo) / 2
         return barrier_slope((q - (lo + hi) / 2) / half) / half
@@ -151,13 +149,21 @@ class KeepsRanges:
     stops: ServoStops
 
     def control_range(self, sim) -> np.ndarray:
-        ranges = np.array(super().control_range(sim))  # a copy: the model's ctrlrange
-        return self.stops.narrow(ranges, sim.qpos)
+        return self.stops.narrow(self.free_range(sim), sim.qpos[:, self.stops.qpos])
+
+    def free_range(self, sim) -> np.ndarray:
+        """The actuators' ranges (B, nu, 2) before the stops narrow them: a writable copy
+        of the model's ctrlrange (System.control_range)."""
+        return np.array(super().control_range(sim))
 
     def at_stop(self, sim) -> np.ndarray:
         return self.stops.at_stop(sim.qpos)
 
     def range_barrier(self, sim) -> np.ndarray:
         """dW/du (B, m): each servo's joint slope on the input that drives it."""
+        return self.range_gradient(sim.qpos[:, self.stops.qpos])
+
+    def range_gradient(self, q: np.ndarray) -> np.ndarray:
+        """`range_barrier` at the servos' joint angles q (B, k)."""
         drives = (self.input_map[self.stops.actuators] != 0).astype(float)  # (k, m)
-        return self.stops.barrier(sim.qpos) @ drives
+        return self.stops.barrier(q) @ drives

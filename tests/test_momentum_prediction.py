@@ -1,0 +1,109 @@
+"""The planners' model of the tailed robot (nsa.systems.momentum_prediction) against MuJoCo,
+and the planners on it: its limits at every predicted knot, and following a plan between
+plans (`replan`)."""
+
+import numpy as np
+import pytest
+
+from nsa.control import NSAMPC, InputLimits
+from nsa.control.mpc import into_limits
+from nsa.model_error import prediction_error
+from nsa.spec import benchmark_path, load_benchmark
+from nsa.systems import get_system
+from nsa.systems.momentum_twin import placed
+
+ROBOT = get_system("tailed_robot")
+GAINS = {"K": (1.0, 1.0, 1.0), "kK": 8.0, "kN": 24.0, "orient_band": 0.1, "orientation": "away"}
+
+
+def benchmark(name: str):
+    bench = load_benchmark(benchmark_path(ROBOT, name))
+    return bench, bench.make_system(ROBOT)
+
+
+def measured(system, x0):
+    """What a controller sees at the starts x0 (file units converted): e, J, f, the limits
+    and the batch, placed at the position stage."""
+    batch = placed(system, x0)
+    obs = system.observe(batch)
+    G, c = system.actuator_map(batch)
+    ranges = system.control_range(batch)
+    limits = InputLimits(G, c, ranges[..., 0], ranges[..., 1], system.range_barrier(batch))
+    return system.error(np.zeros(3), obs.x), obs.J, obs.f, limits, batch
+
+
+def test_the_model_starts_at_the_J_and_drift_mujoco_gives():
+    """From a jump's take-off (spin about all three axes, the tail at its launch pose or
+    turned), the model's J and drift at its start are MuJoCo's momentum map's, to the
+    tables' interpolation (1 deg nodes)."""
+    bench, system = benchmark("jump")
+    x0 = bench.initial_states(system)[::37]
+    x0[1::2, 3:5] = np.deg2rad([[40.3, -61.7]])  # off the nodes and the launch pose
+    e, J, f, limits, batch = measured(system, x0)
+    assert np.abs(f).max() > 0.5  # rad/s: the spin is there to be read
+    model = system.prediction(batch, np.zeros(3), 0.001)
+    s = model.start(e, f, 1)
+    np.testing.assert_allclose(model.state(s), system.observe(batch).x, atol=1e-12)
+    np.testing.assert_allclose(model.jacobian(s), J, atol=2e-3 * np.abs(J).max())
+    np.testing.assert_allclose(model.drift(s), f, atol=2e-3 * np.abs(f).max())
+
+
+@pytest.mark.parametrize("name, horizon", [("flight", 1.0), ("jump", 0.3)])
+def test_the_model_follows_the_simulated_attitude(name, horizon):
+    """A held input on the physics, and on the model from what the controller saw (its
+    joints from the encoders, its momentum from the drift): the attitude predicted within
+    a twentieth of how far it turned. A J or drift of the wrong sign misses by more than
+    the turn."""
+    bench, system = benchmark(name)
+    x0 = bench.initial_states(system)[::29][:6]
+    error, moved = prediction_error(system, bench, x0, horizon)
+    assert (np.median(error, axis=0) < 0.05 * np.median(moved, axis=0)).all(), (error, moved)
+
+
+@pytest.mark.parametrize("constrain", [True, False])
+def test_the_plan_keeps_the_tails_range_at_every_predicted_step(constrain):
+    """From starts with the tail 8 deg from its stop and wide samples, the tail the model
+    predicts under the plan (each input scaled into the servos' ranges that the stop rule
+    narrows at the predicted joints, as the planner runs it) stays within its range, and
+    every knot is within those ranges where it starts; unconstrained, the plan drives the
+    tail past its stop."""
+    bench, system = benchmark("flight")
+    x0 = bench.initial_states(system)[::25]
+    x0[:, 3] = np.deg2rad(82.0)
+    e, J, f, limits, batch = measured(system, x0)
+    planner = NSAMPC(**GAINS, plan_horizon=0.2, knots=4, tail=0.2, spread=2.0, constrain=constrain)
+    model = system.prediction(batch, np.zeros(3), 0.001)
+    plan, _ = planner.plan(e, J, f, limits, model)
+    s, outside, past = model.start(e, f, 1), 0.0, 0.0
+    for k in range(planner.knots):
+        for sub in range(planner.substeps):
+            within = model.limits(s, limits)
+            u = into_limits(plan[:, None, k], within)[:, 0] if constrain and sub else plan[:, k]
+            ctrl = np.einsum("bij,bj->bi", within.G, u) + within.c
+            if sub == 0:
+                outside = max(outside, (ctrl - within.hi).max(), (within.lo - ctrl).max())
+            s = model.advance(s, model.jacobian(s), u, planner.knot_time / planner.substeps)
+            lo, hi = system.tail_range.T
+            past = max(past, (s.q - hi).max(), (lo - s.q).max())
+    if constrain:
+        # the Euler steps (25 ms) of a 25 ms exponential approach: within rounding of it
+        assert outside <= 0.01 and past <= 1e-3, (outside, past)  # rad/s of 10, rad
+    else:
+        assert outside > 0.1 and past > np.deg2rad(1.0), (outside, past)
+
+
+def test_between_plans_the_planner_follows_its_plan():
+    """With replan = 3 periods, the second and third commands are the plan's first knot
+    (still in it), though the error moved; the fourth is planned again."""
+    bench, system = benchmark("flight")
+    x0 = bench.initial_states(system)[::50]
+    e, J, f, limits, batch = measured(system, x0)
+    planner = NSAMPC(**GAINS, plan_horizon=0.2, knots=4, tail=0.2, replan=0.003)
+    model = system.prediction(batch, np.zeros(3), 0.001)
+    first, _ = planner.command(e, J, f, limits, model)
+    later = [planner.command(0.9 * e, J, f, limits, model)[0] for _ in range(3)]
+    np.testing.assert_array_equal(later[0], first)
+    np.testing.assert_array_equal(later[1], first)
+    assert not np.array_equal(later[2], first)
+    with pytest.raises(ValueError, match="replan"):
+        NSAMPC(**GAINS, replan=-0.01)
