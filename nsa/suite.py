@@ -13,7 +13,10 @@ environment's control step). Delay and noise are left to the agent. An episode s
 - action: actuator controls, `BoundedArray` (nu,) from the actuators' ctrlrange (+-inf
   where an actuator is unlimited). MuJoCo clamps a control to its range; a system whose
   admissible range narrows with the state gives it as the observation `control_range`, and
-  `env.task.controls(obs, u)` makes the controls of an input u the runner's way.
+  `env.task.controls(obs, u)` makes the controls of an input u the runner's way, and
+  `env.task.limits(obs)` gives a controller the limits (InputLimits, one point).
+- planners: `env.task.model` is the episode's model of the plant (System.prediction, None
+  where the system has none), which a planning controller takes as its fifth argument.
 - observation: `state` x (file units are not used here: radians), `error` e = x_d (-) x,
   `jacobian` J, `drift` f, `input_map` G and `input_offset` c (controls = G u + c),
   `control_range`, `range_gradient` (the gradient in u of the system's joint-range
@@ -39,6 +42,7 @@ from dm_control.utils import rewards
 from dm_env import specs
 
 from nsa.actuators import actuator_ranges
+from nsa.control.base import InputLimits
 from nsa.gl import import_mujoco
 from nsa.grid import Axis
 from nsa.limits import limit_command
@@ -129,6 +133,10 @@ class Stabilize(control.Task):
         self.system.set_state(sim, x0)  # forward() follows the reset
         physics.hook = lambda: self.system.before_step(sim)
         physics.observe_stage = self.system.observe_stage
+        # A planner's model of the plant, as the runner makes it: one per episode.
+        period = self.bench.sensing.hold_steps(self.system.dt) * self.system.dt
+        predicts = self.system.predicts
+        self.model = self.system.prediction(sim, self.target, period) if predicts else None
 
     def before_step(self, action, physics):
         physics.set_control(np.asarray(action, dtype=float))
@@ -207,6 +215,14 @@ class Stabilize(control.Task):
         if physics.diverged or (scored is not None and bool(scored[0])):
             return 0.0
         return None
+
+    def limits(self, observation) -> InputLimits:
+        """The observation's input limits as a controller takes them (one point)."""
+        o = {k: np.asarray(v)[None] for k, v in observation.items()}
+        ranges = o["control_range"]
+        return InputLimits(
+            o["input_map"], o["input_offset"], ranges[..., 0], ranges[..., 1], o["range_gradient"]
+        )
 
     def controls(self, observation, u: np.ndarray, limiting: str = "scale") -> np.ndarray:
         """The actuator controls of input u (m,), as the runner makes them: G u + c, then

@@ -8,9 +8,8 @@ import pytest
 from dm_env import test_utils
 
 from nsa import suite
-from nsa.control import InputLimits
 from nsa.rollout import rollout
-from nsa.spec import default_benchmark
+from nsa.spec import benchmark_path, default_benchmark, load_benchmark
 from nsa.systems import SYSTEMS
 
 
@@ -38,18 +37,9 @@ def env_trajectory(env, controller, limiting):
     states = [ts.observation["state"]]
     while not ts.last():
         o = ts.observation
-        ranges = o["control_range"][None]
+        model = (env.task.model,) if controller.predicts else ()
         u = controller.command(
-            o["error"][None],
-            o["jacobian"][None],
-            o["drift"][None],
-            InputLimits(
-                o["input_map"][None],
-                o["input_offset"][None],
-                ranges[..., 0],
-                ranges[..., 1],
-                o["range_gradient"][None],
-            ),
+            o["error"][None], o["jacobian"][None], o["drift"][None], env.task.limits(o), *model
         )
         u = u[0] if isinstance(u, tuple) else u
         ts = env.step(env.task.controls(o, u[0], limiting))
@@ -65,14 +55,22 @@ DEFAULT_CONTROLLERS = [
 ]
 
 
-@pytest.mark.parametrize("name, label", DEFAULT_CONTROLLERS)
-def test_the_environment_runs_the_runners_trajectory(name, label):
+# The planners, on a benchmark of theirs: the environment hands them the model.
+PLANNERS = [("unicycle", "mpc", "nsa_mpc", 1.0), ("tailed_robot", "flight_mpc", "nsa_mpc", 0.1)]
+
+
+@pytest.mark.parametrize(
+    "name, task, label, horizon",
+    [(name, "stabilize", label, 1.0) for name, label in DEFAULT_CONTROLLERS] + PLANNERS,
+)
+def test_the_environment_runs_the_runners_trajectory(name, task, label, horizon):
     cls = SYSTEMS[name]
-    bench = default_benchmark(cls)
+    bench = (
+        default_benchmark(cls) if task == "stabilize" else load_benchmark(benchmark_path(cls, task))
+    )
     system = bench.make_system(cls)
     controller = bench.build_controllers()[label]
     x0 = bench.initial_states(system)[len(bench.initial_states(system)) // 3]
-    horizon = 1.0
     recorded = []
     rollout(
         system,
@@ -89,7 +87,7 @@ def test_the_environment_runs_the_runners_trajectory(name, label):
     )
     env = suite.load(
         name,
-        "stabilize",
+        task,
         task_kwargs={"initial": system.to_display(x0)},
         environment_kwargs={"time_limit": horizon},
     )
