@@ -1,11 +1,12 @@
 """How far a planner's model of the plant (System.prediction) is from the simulated motion.
 
-    python -m nsa.model_error [SYSTEM ...] [--horizon 1.0] [--starts 8]
+    python -m nsa.model_error [SYSTEM ...] [--horizon 1.0] [--starts 8] [--benchmark NAME]
 
-From starts of a system's default benchmark, an input held constant (half of what each
-input may take alone within the limits, in a fixed random direction per start) is run by
-the runner on the MuJoCo physics for `horizon` seconds (a planner's plan and its tail are
-of that order), and predicted by the model from what the controller saw at the start: its
+From starts of a system's default benchmark (or the one named), an input held constant
+(half of what each input may take alone within the limits, in a fixed random direction per
+start) is run by the runner on the MuJoCo physics for `horizon` seconds (a planner's plan
+and its tail are of that order), and predicted by the model from what the controller saw at
+the start: its
 error and the drift it measured. Reports per measure the prediction's error at the horizon
 beside how far the state moved: the model's error over a plan, what NSA-MPC plans with
 (docs/method.md, "NSA-MPC").
@@ -21,7 +22,7 @@ import numpy as np
 from nsa.control.mpc import input_scale, into_limits
 from nsa.errors import BenchmarkError
 from nsa.rollout import rollout
-from nsa.spec import default_benchmark
+from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import SYSTEMS, get_system
 
 EULER_STEP = 0.002  # s: the prediction's integration step, far below a plan's knots
@@ -45,14 +46,19 @@ class HeldInput:
             self.u = 0.5 * input_scale(limits, *self.direction.shape) * self.direction
             self.model, self.limits = model, limits
             self.start = model.start(e, f, 1)
+        if model.limits_vary:  # scaled into them as the model scales it (prediction_error)
+            return into_limits(self.u[:, None], limits)[:, 0]
         return self.u
 
 
 def prediction_error(system, bench, x0: np.ndarray, horizon: float, seed: int = 0):
     """(error, moved), each (B, measures) in the measures' units: the model's prediction
-    at `horizon` from the starts x0 against the physics, and the physics' own motion.
+    at `horizon` from the starts x0 against the physics, and the physics' own motion; NaN
+    where the physics stopped the run before the horizon.
     Where the model's limits move with its state (a joint nearing its stop), the held
-    input is scaled into them at each predicted state, as the runner scales it."""
+    input is scaled into them at each command on the physics and at each predicted state
+    on the model, by one rule (a planner's knots are so scaled): the runner's own limiting
+    keeps a command's drift-cancelling part, which no plan sends."""
     rng = np.random.default_rng(seed)
     direction = rng.normal(size=(len(x0), len(system.input_names)))
     held = HeldInput(direction / np.linalg.norm(direction, axis=1, keepdims=True))
@@ -67,6 +73,10 @@ def prediction_error(system, bench, x0: np.ndarray, horizon: float, seed: int = 
         s = model.advance(s, model.jacobian(s), u, EULER_STEP)
     error = system.measure(system.error(simulated, model.state(s)))
     moved = system.measure(system.error(simulated, model.state(held.start)))
+    # A run the physics stopped early (scored at a contact, or diverged) ended elsewhere
+    # than at the horizon: nothing to compare.
+    stopped = run.records["scored"] | run.records["diverged"]
+    error[stopped] = moved[stopped] = np.nan
     return error, moved
 
 
@@ -75,11 +85,12 @@ def main(argv=None) -> int:
     parser.add_argument("systems", nargs="*", default=sorted(SYSTEMS))
     parser.add_argument("--horizon", type=float, default=1.0, help="s")
     parser.add_argument("--starts", type=int, default=8)
+    parser.add_argument("--benchmark", help="a benchmark of each system (default: its default)")
     args = parser.parse_args(argv)
     try:
         for name in args.systems:
             cls = get_system(name)
-            bench = default_benchmark(cls)
+            bench = load_benchmark(benchmark_path(cls, args.benchmark))
             system = bench.make_system(cls)
             if not system.predicts:
                 print(f"{name}: no planning model (System.prediction)")
@@ -88,11 +99,13 @@ def main(argv=None) -> int:
             x0 = starts[np.unique(np.linspace(0, len(starts) - 1, args.starts).astype(int))]
             error, moved = prediction_error(system, bench, x0, args.horizon)
             cells = ", ".join(
-                f"{m.name} error p50/max {np.median(error[:, j]):.3g}/{error[:, j].max():.3g} "
-                f"{m.unit} of {np.median(moved[:, j]):.3g} moved"
+                f"{m.name} error p50/max {np.nanmedian(error[:, j]):.3g}/"
+                f"{np.nanmax(error[:, j]):.3g} {m.unit} of {np.nanmedian(moved[:, j]):.3g} moved"
                 for j, m in enumerate(system.measures)
             )
-            print(f"{name} over {args.horizon:g} s: {cells}")
+            stopped = int(np.isnan(error[:, 0]).sum())
+            early = f" ({stopped} of {len(x0)} runs stopped early, not compared)" if stopped else ""
+            print(f"{name} over {args.horizon:g} s: {cells}{early}")
     except BenchmarkError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -5,7 +5,7 @@
 
 A robot plans on board, for itself alone: a plan must fit the time between plans (the
 control period, or the planner's `replan`). For every system with a benchmark that runs
-both planners (labels `nsa_mpc` and `mpc`, beside `nsa`), at its first --starts starts,
+both planners (labels `nsa_mpc` and `mpc`, beside its NSA law), at its first --starts starts,
 one Batch of one simulation is placed at each start as the runner places it, and a plan
 (`command`, from no plan kept) is timed there for `nsa_mpc` and `mpc` as the benchmark
 sets them, beside NSA's own command, the baseline. Each is called once untimed (compiling
@@ -60,7 +60,7 @@ def planner_benchmark(cls):
     first by name; None if it has none."""
     for path in benchmark_files(cls).values():
         bench = load_benchmark(path)
-        if {"nsa", "nsa_mpc", "mpc"} <= set(bench.controllers):
+        if {"nsa_mpc", "mpc"} <= set(bench.controllers):
             return bench
     return None
 
@@ -74,7 +74,8 @@ def time_system(name: str, starts: int, repeats: int) -> dict | None:
         return None
     system = bench.make_system(cls)
     laws = bench.build_controllers()
-    controllers = {label: laws[label] for label in ("nsa", "nsa_mpc", "mpc")}
+    nsa = next(c for c in laws.values() if c.name == "nsa")  # the benchmark's NSA (or PSC)
+    controllers = {"nsa": nsa, "nsa_mpc": laws["nsa_mpc"], "mpc": laws["mpc"]}
     period = bench.sensing.control_period or system.dt
     between = {k: max(period, controllers[k].replan) for k in ("nsa_mpc", "mpc")}
     times = {label: [] for label in controllers}
