@@ -7,7 +7,9 @@ import pytest
 
 from nsa.control import NSAMPC, InputLimits
 from nsa.control.mpc import into_limits
+from nsa.control.passive import Passive
 from nsa.model_error import prediction_error
+from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
 from nsa.systems import get_system
 from nsa.systems.momentum_twin import placed
@@ -58,6 +60,25 @@ def test_the_model_follows_the_simulated_attitude(name, horizon):
     x0 = bench.initial_states(system)[::29][:6]
     error, moved = prediction_error(system, bench, x0, horizon)
     assert (np.median(error, axis=0) < 0.05 * np.median(moved, axis=0)).all(), (error, moved)
+
+
+def test_the_model_tells_when_a_jump_lands():
+    """From a jump's take-off, the predicted time to touchdown (the foot's ballistic fall,
+    System.time_to_score) is within 25 ms (5% of the flight) of the touchdown the runner
+    scores, the tail held (the attitude's turn, which it neglects, moves the foot);
+    released 15 m up (flight), the robot lands long after the 1.5 s horizon."""
+    bench, system = benchmark("jump")
+    x0 = bench.initial_states(system)[::91]
+    run = rollout(
+        system, Passive(), x0, np.zeros(3), bench.horizon, bench.tolerances(system),
+        progress=False,
+    )  # fmt: skip
+    model = system.prediction(placed(system, x0), np.zeros(3), 0.001)
+    assert run.records["scored"].all()
+    np.testing.assert_allclose(model.time_left(), run.records["scored_time"], atol=0.025)
+    bench, system = benchmark("flight")
+    x0 = bench.initial_states(system)[:3]
+    assert (system.prediction(placed(system, x0), np.zeros(3), 0.001).time_left() > 1.7).all()
 
 
 @pytest.mark.parametrize("constrain", [True, False])

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from nsa.control import IKC, MPC, NSA, NSAMPC, InputLimits, controller_class
-from nsa.control.mpc import into_limits, weighted_v
+from nsa.control.mpc import into_limits, plan_cost, weighted_v
 from nsa.errors import ControllerError
 from nsa.kinematic import simulate
 from nsa.linalg import bmv, null_direction
@@ -48,6 +48,18 @@ def test_the_weighted_value_weighs_the_null_part_of_lambda():
     np.testing.assert_allclose(
         weighted_v.batch(e, J, np.ones(3), 3.0), 0.5 * ((e**2).sum(-1) + 3.0 * null)
     )
+
+
+def test_a_plan_scored_early_costs_what_the_plan_cut_there_costs():
+    """The cost up to knot `end` (a run scored then: a jump's touchdown) is the cost of the
+    plan cut at that knot, its error there the terminal one."""
+    E, Js, U = RNG.normal(size=(9, 3)), RNG.normal(size=(9, 3, 2)), RNG.normal(size=(8, 2))
+    weights, K = np.array([0.1, 1.0, 2.0, 0.5, 3.0]), np.ones(3)
+    for end in (1, 4, 8):
+        cut = plan_cost.batch(E[: end + 1], Js[: end + 1], U[:end], K, weights, float(end))
+        np.testing.assert_allclose(plan_cost.batch(E, Js, U, K, weights, float(end)), cut)
+    whole = plan_cost.batch(E, Js, U, K, weights, 8.0)
+    assert plan_cost.batch(E, Js, U, K, weights, 4.0) != whole
 
 
 @pytest.mark.parametrize("constrain", [True, False])

@@ -17,12 +17,14 @@ nominal is the base law (IKC for `mpc`, NSA for `nsa_mpc`) run on the model, and
 plan is followed by that law over a `tail`, its cost to go. A plan is never dearer than its
 nominal on the model (elitism), and the last command's plan, moved on by the time since
 (the model's `period`), competes with it, so that the commands follow a plan rather than
-chatter. With `replan` the planner plans only every `replan` seconds and follows its plan
-in between (a robot whose control rate is faster than its planning). The NSA
-ingredients' effect is measurable one by one: `warm_start` (NSA's nominal, or IKC's),
-`avoid` (the cost's null weight) and `constrain` (every knot scaled into the actuators'
-limits, as the runner scales a command, at its predicted state where the model's limits
-move with it: a joint nearing its stop; off, the runner limits only what is sent).
+chatter. Where the model tells when the run will be scored (a jump's touchdown,
+System.time_to_score), the cost stops there. With `replan` the planner plans only every
+`replan` seconds and follows its plan in between (a robot whose control rate is faster
+than its planning). The NSA ingredients' effect is measurable one by one: `warm_start`
+(NSA's nominal, or IKC's), `avoid` (the cost's null weight) and `constrain` (every knot
+scaled into the actuators' limits, as the runner scales a command, at its predicted state
+where the model's limits move with it: a joint nearing its stop; off, the runner limits
+only what is sent).
 
 The samples' perturbations are one fixed table drawn from `seed`, the same for every point
 and every step: a plan depends on its point alone, so a sweep gives the same commands
@@ -66,14 +68,16 @@ def weighted_v(e, J, K, avoid, v):
 
 
 @kernel(
-    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8[:])",
-    "(k,n),(k,n,m),(h,m),(n),(w)->()",
+    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8, f8[:])",
+    "(k,n),(k,n,m),(h,m),(n),(w),()->()",
 )
-def plan_cost(E, Js, U, K, weights, cost):
+def plan_cost(E, Js, U, K, weights, end, cost):
     """C of one plan: errors E (H + 1, n) and J (H + 1, n, m) at its knots and its end,
-    inputs U (H, m); weights = (h, running, terminal, effort, avoid)."""
+    inputs U (H, m); weights = (h, running, terminal, effort, avoid). It counts the knots
+    up to `end` (<= H), the one the run is scored at where that comes first: E[end] is then
+    the terminal error."""
     h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
-    H = U.shape[0]
+    H = min(U.shape[0], int(end))
     v = scratch(1)
     total = 0.0
     for k in range(1, H + 1):
@@ -212,6 +216,12 @@ class Planning:
         h = self.knot_time
         weights = np.array([h, self.running, self.terminal, self.effort, self.avoid_weight])
         K = np.asarray(self.K)
+        # Where the model can tell when a run is scored (a jump's touchdown), the cost
+        # stops at the knot that reaches it: the error then is what counts.
+        left = model.time_left()
+        end = np.full(B, float(H + T))
+        if left is not None:
+            end = np.clip(np.ceil(left / h - 1e-9), 1.0, H + T)
 
         def limited(U, within=limits):
             """U (P, ..., m) scaled into the limits `within` of its P points, if constrained."""
@@ -256,7 +266,7 @@ class Planning:
             E = np.stack(E, axis=1).reshape(B, S, H + T + 1, n)
             Js = np.stack(Js, axis=1).reshape(B, S, H + T + 1, n, m)
             inputs = np.stack(inputs, axis=1).reshape(B, S, H + T, m)
-            return inputs, plan_cost.batch(E, Js, inputs, K, weights)
+            return inputs, plan_cost.batch(E, Js, inputs, K, weights, end[:, None])
 
         nominal, best_cost = run(None, 1)
         best = nominal[:, 0, :H].copy()

@@ -218,7 +218,7 @@ class System:
         on more than the control state gives its own."""
         if not self.predicts:
             raise SpecError(f"{self.name}: no kinematic model for planning controllers yet")
-        return StateKinematics(self, target, period)
+        return StateKinematics(self, sim, target, period)
 
     def error(self, target: np.ndarray, x: np.ndarray) -> np.ndarray:
         """e = x_d (-) x: the difference, with angular components wrapped."""
@@ -285,6 +285,12 @@ class System:
         scored at touchdown). The rollout stops stepping such a simulation, which is no
         failure, and its final error and convergence are those of this moment. None (the
         default): runs end at the horizon only."""
+        return None
+
+    def time_to_score(self, sim) -> np.ndarray | None:
+        """(B,) s: how long until each run is predicted to be scored (`scored`), for a
+        planner to weigh the error then (a jump's touchdown, from its ballistic flight).
+        None (the default): runs end at the horizon, or the system cannot tell."""
         return None
 
     def scored_failure(self, sim) -> np.ndarray | None:

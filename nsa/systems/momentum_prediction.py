@@ -31,6 +31,7 @@ import numpy as np
 from nsa.control.base import InputLimits
 from nsa.linalg import bmv, solve
 from nsa.systems import so3
+from nsa.systems.prediction import time_left
 
 
 class FloatingState(NamedTuple):
@@ -114,6 +115,9 @@ class MomentumKinematics:
         momentum = bmv(so3.quat_to_mat(quat), body_momentum)
         s = self._state(quat, q, momentum, self.system.free_range(self.sim))
         return FloatingState(*(np.repeat(a, copies, axis=0) for a in s))
+
+    def time_left(self) -> np.ndarray | None:
+        return time_left(self.system, self.sim)
 
     def state(self, s: FloatingState) -> np.ndarray:
         return s.phi

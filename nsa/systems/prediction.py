@@ -32,6 +32,12 @@ class PlanState(NamedTuple):
     f: np.ndarray
 
 
+def time_left(system, sim) -> np.ndarray | None:
+    """What a model says of when its points are scored: System.time_to_score of `sim` now
+    (None without a simulation, as in a model of the kinematics alone)."""
+    return None if sim is None else system.time_to_score(sim)
+
+
 class StateKinematics:
     """xdot = f + J(x) u for a system with `jacobian(x)` and a difference error map."""
 
@@ -39,8 +45,8 @@ class StateKinematics:
     # ranges do not.
     limits_vary = False
 
-    def __init__(self, system, target: np.ndarray, period: float):
-        self.system = system
+    def __init__(self, system, sim, target: np.ndarray, period: float):
+        self.system, self.sim = system, sim  # sim: the points' simulations (None: none)
         self.target = np.asarray(target, dtype=float)
         self.period = float(period)  # s between the controller's commands
         # What a planner carries from one command to the next (its last plan, per point):
@@ -52,6 +58,11 @@ class StateKinematics:
         error is e (B, n), with the drift f (B, n)."""
         x = self.target - e  # the difference inverted: e = x_d - x, angles up to 2 pi
         return PlanState(np.repeat(x, copies, axis=0), np.repeat(f, copies, axis=0))
+
+    def time_left(self) -> np.ndarray | None:
+        """(B,) s until each point's run is predicted to be scored (System.time_to_score),
+        None where the runs end at the horizon."""
+        return time_left(self.system, self.sim)
 
     def state(self, s: PlanState) -> np.ndarray:
         """The predicted control states x (N, n)."""

@@ -101,6 +101,17 @@ class TailedRobot(FloatingBase):
         falling = sim.qvel[:, self._dof_root + 2] < -self.landing_speed
         return (np.asarray(sim.ncon).reshape(-1) > 0) & falling
 
+    def time_to_score(self, sim) -> np.ndarray:
+        """The time until the foot's sole, falling ballistically from its height and the
+        body's vertical speed now, reaches the floor: the touchdown (the leg's and the
+        attitude's motion over the flight neglected). From a jump's take-off, 2 v / g."""
+        R = so3.quat_to_mat(sim.qpos[:, self._qpos_root + 3 : self._qpos_root + 7])
+        leg = sim.qpos[:, self._leg_qpos]
+        sole = self._sole + leg[:, None] * self._leg_axis
+        height = sim.qpos[:, self._qpos_root + 2] + np.einsum("bj,bj->b", R[:, 2], sole)
+        up, g = sim.qvel[:, self._dof_root + 2], float(np.linalg.norm(self.model.opt.gravity))
+        return (up + np.sqrt(up**2 + 2 * g * np.maximum(height, 0.0))) / g
+
     def scored_failure(self, sim) -> np.ndarray:
         """Landed on the tail: its tip at or below the floor."""
         return np.where(self.landing_clearance(sim) <= 0.0, TAIL_TOUCHED, "")
