@@ -68,14 +68,15 @@ def weighted_v(e, J, K, avoid, v):
 
 
 @kernel(
-    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8, f8[:])",
-    "(k,n),(k,n,m),(h,m),(n),(w),()->()",
+    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8, f8, f8[:])",
+    "(k,n),(k,n,m),(h,m),(n),(w),(),()->()",
 )
-def plan_cost(E, Js, U, K, weights, end, cost):
+def plan_cost(E, Js, U, K, weights, end, scored, cost):
     """C of one plan: errors E (H + 1, n) and J (H + 1, n, m) at its knots and its end,
     inputs U (H, m); weights = (h, running, terminal, effort, avoid). It counts the knots
-    up to `end` (<= H), the one the run is scored at where that comes first: E[end] is then
-    the terminal error."""
+    up to `end` (<= H). Where the run is `scored` there (nonzero: a jump's touchdown),
+    E[end] is the error it is judged by, and the terminal cost is V without the null
+    weight: with no future left, no null space is to be avoided."""
     h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
     H = min(U.shape[0], int(end))
     v = scratch(1)
@@ -83,6 +84,8 @@ def plan_cost(E, Js, U, K, weights, end, cost):
     for k in range(1, H + 1):
         weighted_v(E[k], Js[k], K, avoid, v)
         total += running * h * v[0]
+    if scored != 0.0:
+        weighted_v(E[H], Js[H], K, 0.0, v)
     total += terminal * v[0]
     for k in range(H):
         for j in range(U.shape[1]):
@@ -219,9 +222,10 @@ class Planning:
         # Where the model can tell when a run is scored (a jump's touchdown), the cost
         # stops at the knot that reaches it: the error then is what counts.
         left = model.time_left()
-        end = np.full(B, float(H + T))
+        end, scored = np.full(B, float(H + T)), np.zeros(B)
         if left is not None:
-            end = np.clip(np.ceil(left / h - 1e-9), 1.0, H + T)
+            reach = np.ceil(left / h - 1e-9)
+            end, scored = np.clip(reach, 1.0, H + T), (reach <= H + T).astype(float)
 
         def limited(U, within=limits):
             """U (P, ..., m) scaled into the limits `within` of its P points, if constrained."""
@@ -266,7 +270,8 @@ class Planning:
             E = np.stack(E, axis=1).reshape(B, S, H + T + 1, n)
             Js = np.stack(Js, axis=1).reshape(B, S, H + T + 1, n, m)
             inputs = np.stack(inputs, axis=1).reshape(B, S, H + T, m)
-            return inputs, plan_cost.batch(E, Js, inputs, K, weights, end[:, None])
+            cost = plan_cost.batch(E, Js, inputs, K, weights, end[:, None], scored[:, None])
+            return inputs, cost
 
         nominal, best_cost = run(None, 1)
         best = nominal[:, 0, :H].copy()
