@@ -6,10 +6,9 @@ From starts of a system's default benchmark (or the one named), an input held co
 (half of what each input may take alone within the limits, in a fixed random direction per
 start) is run by the runner on the MuJoCo physics for `horizon` seconds (a planner's plan
 and its tail are of that order), and predicted by the model from what the controller saw at
-the start: its
-error and the drift it measured. Reports per measure the prediction's error at the horizon
-beside how far the state moved: the model's error over a plan, what NSA-MPC plans with
-(docs/method.md, "NSA-MPC").
+the start: its error and the drift it measured. Reports per measure the prediction's error
+at the horizon beside how far the state moved: the model's error over a plan, what NSA-MPC
+plans with (docs/method.md, "NSA-MPC").
 """
 
 from __future__ import annotations
