@@ -82,13 +82,18 @@ def time_system(name: str, starts: int, repeats: int) -> dict | None:
     for x0 in bench.initial_states(system)[:starts]:
         batch, obs, limits, target = placed(system, bench, x0)
         e = system.error(target, obs.x)
-        models = {label: system.prediction(batch, target, period) for label in controllers}
+        models = {
+            label: system.prediction(batch, target, period)
+            for label, c in controllers.items()
+            if c.predicts
+        }
 
         def call(label):
-            c = controllers[label]
-            extra = (models[label],) if c.predicts else ()
-            if c.predicts:
+            extra = ()
+            if label in models:
                 models[label].memory.clear()  # a plan each time, not a plan followed
+                extra = (models[label],)
+            c = controllers[label]
             start = time.perf_counter()
             c.command(e, obs.J, obs.f, limits, *extra)
             return time.perf_counter() - start

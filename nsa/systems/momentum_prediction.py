@@ -31,7 +31,7 @@ import numpy as np
 from nsa.control.base import InputLimits
 from nsa.linalg import bmv, solve
 from nsa.systems import so3
-from nsa.systems.prediction import time_left
+from nsa.systems.prediction import PlantModel
 
 
 class FloatingState(NamedTuple):
@@ -52,17 +52,15 @@ class FloatingState(NamedTuple):
     drift: np.ndarray
 
 
-class MomentumKinematics:
+class MomentumKinematics(PlantModel):
     """The model of a FloatingBase with two steering joints, from its MomentumTwin `twin`,
     of the points of `sim` towards `target`, commanding every `period` seconds."""
 
     limits_vary = True  # a joint nearing its stop narrows its servo's range
 
     def __init__(self, system, twin, sim, target: np.ndarray, period: float):
-        self.system, self.twin, self.sim = system, twin, sim
-        self.target = np.asarray(target, dtype=float)[: system.n]
-        self.period = float(period)
-        self.memory: dict = {}  # the planner's last plan, per episode (StateKinematics)
+        super().__init__(system, sim, target, period)
+        self.twin = twin
         nodes = twin.jacobian.shape[0]
         # one row per node: J_b's 6 entries, then I_c^-1's 9, for one gather per corner
         self._table = np.concatenate(
@@ -115,9 +113,6 @@ class MomentumKinematics:
         momentum = bmv(so3.quat_to_mat(quat), body_momentum)
         s = self._state(quat, q, momentum, self.system.free_range(self.sim))
         return FloatingState(*(np.repeat(a, copies, axis=0) for a in s))
-
-    def time_left(self) -> np.ndarray | None:
-        return time_left(self.system, self.sim)
 
     def state(self, s: FloatingState) -> np.ndarray:
         return s.phi

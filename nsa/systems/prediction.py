@@ -32,37 +32,39 @@ class PlanState(NamedTuple):
     f: np.ndarray
 
 
-def time_left(system, sim) -> np.ndarray | None:
-    """What a model says of when its points are scored: System.time_to_score of `sim` now
-    (None without a simulation, as in a model of the kinematics alone)."""
-    return None if sim is None else system.time_to_score(sim)
+class PlantModel:
+    """What every model holds: its system and the simulations of its points (`sim`, None
+    for a model of the kinematics alone), the target, the time between commands, the
+    planner's memory, and when each point's run is predicted to be scored. Subclasses give
+    the plan states (start, state, error, jacobian, drift, advance)."""
 
-
-class StateKinematics:
-    """xdot = f + J(x) u for a system with `jacobian(x)` and a difference error map."""
-
-    # The limits measured now hold over the whole plan: J's state moves, the actuators'
-    # ranges do not.
+    # Whether the input limits move with the predicted state; a model where they do also
+    # gives `limits(s, now)`. By default the limits measured now hold over the whole plan.
     limits_vary = False
 
     def __init__(self, system, sim, target: np.ndarray, period: float):
-        self.system, self.sim = system, sim  # sim: the points' simulations (None: none)
-        self.target = np.asarray(target, dtype=float)
+        self.system, self.sim = system, sim
+        self.target = np.asarray(target, dtype=float)[: system.n]
         self.period = float(period)  # s between the controller's commands
         # What a planner carries from one command to the next (its last plan, per point):
         # the runner makes one model per episode, so it starts empty with each.
         self.memory: dict = {}
+
+    def time_left(self) -> np.ndarray | None:
+        """(B,) s until each point's run is predicted to be scored (System.time_to_score),
+        None where the runs end at the horizon or there is no simulation to tell from."""
+        return None if self.sim is None else self.system.time_to_score(self.sim)
+
+
+class StateKinematics(PlantModel):
+    """xdot = f + J(x) u for a system with `jacobian(x)` and a difference error map: J's
+    state moves over a plan, the actuators' ranges do not."""
 
     def start(self, e: np.ndarray, f: np.ndarray, copies: int) -> PlanState:
         """`copies` plan states per point (N = B copies, point-major) at the state whose
         error is e (B, n), with the drift f (B, n)."""
         x = self.target - e  # the difference inverted: e = x_d - x, angles up to 2 pi
         return PlanState(np.repeat(x, copies, axis=0), np.repeat(f, copies, axis=0))
-
-    def time_left(self) -> np.ndarray | None:
-        """(B,) s until each point's run is predicted to be scored (System.time_to_score),
-        None where the runs end at the horizon."""
-        return time_left(self.system, self.sim)
 
     def state(self, s: PlanState) -> np.ndarray:
         """The predicted control states x (N, n)."""
