@@ -1,6 +1,7 @@
-"""The planners' model of the tailed robot (nsa.systems.momentum_prediction) against MuJoCo,
-and the planners on it: its limits at every predicted knot, and following a plan between
-plans (`replan`)."""
+"""The planners' model of the free-floating robots (nsa.systems.momentum_prediction) against
+MuJoCo, the tailed robot's (from the momentum twin's tables) and the floating arm's (a
+position stage per predicted state), and the planners on it: its limits at every predicted
+knot, and following a plan between plans (`replan`)."""
 
 import numpy as np
 import pytest
@@ -18,20 +19,25 @@ ROBOT = get_system("tailed_robot")
 GAINS = {"K": (1.0, 1.0, 1.0), "kK": 8.0, "kN": 24.0, "orient_band": 0.1, "orientation": "away"}
 
 
-def benchmark(name: str):
-    bench = load_benchmark(benchmark_path(ROBOT, name))
-    return bench, bench.make_system(ROBOT)
+def benchmark(name: str, robot=ROBOT):
+    bench = load_benchmark(benchmark_path(robot, name))
+    return bench, bench.make_system(robot)
 
 
-def measured(system, x0):
-    """What a controller sees at the starts x0 (file units converted): e, J, f, the limits
-    and the batch, placed at the position stage."""
+def measured(system, x0, spin=None):
+    """What a controller sees at the starts x0 (file units converted), with the base
+    turning at `spin` (B, 3) rad/s, body axes, if given: e, J, f, the limits and the
+    batch, placed at the position stage."""
     batch = placed(system, x0)
+    if spin is not None:
+        root = system.attitude.dof_root
+        batch.qvel[:, root + 3 : root + 6] = spin
     obs = system.observe(batch)
     G, c = system.actuator_map(batch)
     ranges = system.control_range(batch)
     limits = InputLimits(G, c, ranges[..., 0], ranges[..., 1], system.range_barrier(batch))
-    return system.error(np.zeros(3), obs.x), obs.J, obs.f, limits, batch
+    target = np.zeros(system.n)
+    return system.error(target, obs.x), obs.J, obs.f, limits, batch
 
 
 def test_the_model_starts_at_the_J_and_drift_mujoco_gives():
@@ -50,16 +56,42 @@ def test_the_model_starts_at_the_J_and_drift_mujoco_gives():
     np.testing.assert_allclose(model.drift(s), f, atol=2e-3 * np.abs(f).max())
 
 
-@pytest.mark.parametrize("name, horizon", [("flight", 1.0), ("jump", 0.3)])
-def test_the_model_follows_the_simulated_attitude(name, horizon):
+def test_the_floating_arms_model_starts_at_mujocos_state_J_and_drift():
+    """The floating arm, its base spinning: the model's state, J (7 x 6) and drift at its
+    start are what the controller observes, to rounding (the probe runs MuJoCo's own
+    momentum map at the encoders' joints)."""
+    robot = get_system("floating_arm")
+    bench, system = benchmark("default", robot)
+    x0 = bench.initial_states(system)[::13]
+    spin = np.random.default_rng(3).normal(scale=0.05, size=(len(x0), 3))
+    e, J, f, limits, batch = measured(system, x0, spin)
+    assert np.abs(f[:, :3]).max() > 0.02  # rad/s: the spin is there to be read
+    model = system.prediction(batch, np.zeros(system.n), 0.01)
+    s = model.start(e, f, 2)
+    np.testing.assert_allclose(model.state(s)[::2], system.observe(batch).x, atol=1e-12)
+    np.testing.assert_allclose(model.jacobian(s)[1::2], J, atol=1e-9)
+    np.testing.assert_allclose(model.drift(s)[1::2], f, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "robot, name, horizon, share",
+    [
+        ("tailed_robot", "flight", 1.0, 0.05),
+        ("tailed_robot", "jump", 0.3, 0.05),
+        # over 4 s (a plan's order there): the wheels' spin-up, which the model does
+        # not see, costs it about half a degree of the turn
+        ("floating_arm", "default", 4.0, 0.1),
+    ],
+)
+def test_the_model_follows_the_simulated_attitude(robot, name, horizon, share):
     """A held input on the physics, and on the model from what the controller saw (its
-    joints from the encoders, its momentum from the drift): the attitude predicted within
-    a twentieth of how far it turned. A J or drift of the wrong sign misses by more than
-    the turn."""
-    bench, system = benchmark(name)
+    joints from the encoders, its momentum from the drift): each measure predicted within
+    `share` of how far it moved. A J or drift of the wrong sign misses by more than the
+    turn."""
+    bench, system = benchmark(name, get_system(robot))
     x0 = bench.initial_states(system)[::29][:6]
     error, moved = prediction_error(system, bench, x0, horizon)
-    assert (np.median(error, axis=0) < 0.05 * np.median(moved, axis=0)).all(), (error, moved)
+    assert (np.median(error, axis=0) < share * np.median(moved, axis=0)).all(), (error, moved)
 
 
 def test_the_model_tells_when_a_jump_lands():

@@ -174,13 +174,16 @@ def test_a_planner_needs_the_model_and_a_system_that_declares_one(tmp_path):
     with pytest.raises(ValueError, match="model of the plant"):
         MPC(**GAINS).command(e, J, np.zeros_like(e))
     assert controller_class("nsa_mpc") is NSAMPC and controller_class("mpc") is MPC
-    robot = get_system("floating_arm")  # six steering joints: no model yet
-    text = benchmark_path(robot, "default").read_text()
+
+    class Unmodelled(Unicycle):  # a plug-in system that declares no model
+        predicts = False
+
+    text = benchmark_path(Unmodelled).read_text()
     spec = tmp_path / "b.toml"
-    spec.write_text(text + '\n[controllers.plan]\ntype = "mpc"\nK = [' + "1.0, " * 6 + "1.0]\n")
+    spec.write_text(text + '\n[controllers.plan]\ntype = "mpc"\nK = [1.0, 1.0, 1.0]\n')
     bench = load_benchmark(spec)
     with pytest.raises(ControllerError, match="does not declare yet"):
-        bench.check(bench.make_system(robot))
+        bench.check(bench.make_system(Unmodelled))
 
 
 def test_the_model_predicts_the_kinematics_it_declares():

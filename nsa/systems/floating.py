@@ -5,17 +5,15 @@ of the attitude and of the joints' ranges."""
 
 from __future__ import annotations
 
-import functools
 from typing import ClassVar
 
 import numpy as np
 
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
-from nsa.systems.base import OneData, System
+from nsa.systems.base import Observation, OneData, System
 from nsa.systems.momentum import FreeAttitude, bind_fields
-from nsa.systems.momentum_prediction import MomentumKinematics
-from nsa.systems.momentum_twin import MomentumTwin
+from nsa.systems.momentum_prediction import MomentumKinematics, MomentumProbe
 from nsa.systems.stops import KeepsRanges, servo_input_map
 
 mujoco = import_mujoco()
@@ -45,26 +43,27 @@ class FloatingBase(KeepsRanges, System):
     def input_map(self) -> np.ndarray:
         return self._map
 
-    @property
-    def predicts(self) -> bool:
-        """A planner's model needs the momentum twin, which tabulates two steering joints."""
-        return len(self.servo_joints) == 2
+    predicts = True  # the planners' model: nsa.systems.momentum_prediction
+
+    def observe(self, sim) -> Observation:
+        phi, J, f = self.attitude.observe(sim)
+        return self.control_state(phi, J, f, sim.qpos[:, self.attitude.qpos])
+
+    def control_state(self, phi, J, f, q) -> Observation:
+        """The control state x, its J and drift f from the base's rotation vector phi (B, 3),
+        the attitude's J (B, 3, m) and drift (B, 3), and the steering joints' angles q
+        (B, m): by default the attitude alone. Observed and predicted states alike."""
+        return Observation(phi, J, f)
 
     def prediction(self, sim, target: np.ndarray, period: float) -> MomentumKinematics:
-        """The attitude under the joints' rates, from the twin's tables, the joints read from
-        `sim` when a plan starts (nsa.systems.momentum_prediction)."""
-        if not self.predicts:
-            raise SpecError(
-                f"{self.name}: no planning model yet: the momentum twin tabulates two "
-                f"steering joints, this robot has {len(self.servo_joints)}"
-            )
-        return MomentumKinematics(self, self.twin, sim, target, period)
+        """The attitude under the joints' rates, J_b and I_c^-1 from `momentum_source`, the
+        joints read from `sim` when a plan starts (nsa.systems.momentum_prediction)."""
+        return MomentumKinematics(self, self.momentum_source(sim), sim, target, period)
 
-    @functools.cached_property
-    def twin(self) -> MomentumTwin:
-        """The momentum twin at the model's reference pose (the other shape joints at 0),
-        tabulated once per system (0.4 s)."""
-        return MomentumTwin.of(self, np.zeros(self.n + len(self.setup_names)))
+    def momentum_source(self, sim):
+        """Where the model reads J_b and I_c^-1 at predicted joints: MuJoCo's position
+        stage at each, on the threads of `sim` (MomentumProbe)."""
+        return MomentumProbe(self, getattr(sim, "nthread", 1))
 
     def bind(self, sim, *fields: str) -> None:
         """Register with a Batch the fields the momentum map reads, and `fields`, so that its

@@ -62,16 +62,16 @@ class FloatingArm(FloatingBase):
         self.stops = ServoStops.of(m, arm_actuators)
 
     # --- the control state -------------------------------------------------------------
-    def observe(self, sim) -> Observation:
-        phi, J_att, f_att = self.attitude.observe(sim)  # the base's rows, (B, 3, 6), (B, 3)
+    def control_state(self, phi, J, f, q) -> Observation:
+        """x = (phi, the arm's angles); J's arm rows are the identity on the arm's rates,
+        the drift's zero."""
         B = len(phi)
-        J = np.zeros((B, 7, 6))
-        J[:, :3] = J_att
-        J[:, 3:, :4] = np.eye(4)  # the arm's rows: its joints' own rates
-        f = np.zeros((B, 7))
-        f[:, :3] = f_att
-        x = np.concatenate([phi, sim.qpos[:, self._arm_qpos]], axis=1)
-        return Observation(x, J, f)
+        full = np.zeros((B, 7, 6))
+        full[:, :3] = J
+        full[:, 3:, : len(ARM)] = np.eye(len(ARM))
+        drift = np.zeros((B, 7))
+        drift[:, :3] = f
+        return Observation(np.concatenate([phi, q[:, : len(ARM)]], axis=1), full, drift)
 
     def error(self, target: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The attitude's SO(3) error, log(R(x)^T R(target)), then the arm's difference

@@ -204,6 +204,7 @@ class FreeAttitude:
     layout: MomentumLayout
     cols: np.ndarray  # the steering joints' columns of A_s
     dofs: np.ndarray  # their qvel addresses
+    qpos: np.ndarray  # and their qpos addresses
     qpos_root: int  # the free joint's qpos and qvel addresses
     dof_root: int
 
@@ -216,9 +217,17 @@ class FreeAttitude:
             layout,
             layout.dofs(model, joints),
             np.array([int(model.joint(j).dofadr[0]) for j in joints]),
+            np.array([int(model.joint(j).qposadr[0]) for j in joints]),
             int(free.qposadr[0]),
             int(free.dofadr[0]),
         )
+
+    def body_maps(self, batch) -> tuple[np.ndarray, np.ndarray]:
+        """(J_b (B, 3, k), A_w^-1 (B, 3, 3)) at the batch's current position stage: the body
+        rate per unit rate of the steering joints, and per unit angular momentum (world
+        axes; with the body level, A_w = I_c, so A_w^-1 is I_c^-1 in body axes)."""
+        A_w, A_s = momentum_map(batch, self.layout)
+        return body_rate_jacobian(A_w, A_s, self.cols), np.linalg.inv(A_w)
 
     def observe(self, sim) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(phi (B, 3), J (B, 3, k), f (B, 3)) at the batch's current position stage."""

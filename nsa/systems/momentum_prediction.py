@@ -1,6 +1,6 @@
-"""The planners' model of a free-floating robot steered by two joints (the tailed robot): its
-attitude under the joints' rates, from the momentum twin's tables, batched over the points
-and samples of a plan (nsa.control.mpc).
+"""The planners' model of a free-floating robot steered by its joints (the tailed robot, the
+floating arm): its attitude under the joints' rates, batched over the points and samples of
+a plan (nsa.control.mpc).
 
 In flight the angular momentum L about the COM (world axes) is conserved, so the body rate
 is (nsa.systems.momentum)
@@ -9,17 +9,20 @@ is (nsa.systems.momentum)
 
 with q the steering joints' angles and u their rates. A plan state is (R, q, L): J and the
 drift at a predicted state are those of its joints, which is what lets a plan see how
-moving the tail changes J, where a memoryless law sees J now only. I_c^-1 and J_b are
-interpolated in the momentum twin's tables (nsa.systems.momentum_twin: MuJoCo's own com
-quantities at 1 deg nodes over the joints' ranges, the other shape joints, the leg, at the
-model's reference pose).
+moving the joints changes J, where a memoryless law sees J now only. J_b and I_c^-1 at q
+come from a `source`: MuJoCo's own com quantities at a position stage per predicted state
+(`MomentumProbe`, exact, any number of joints), or the momentum twin's tables over two joints
+(nsa.systems.momentum_twin, the tailed robot's), interpolated in them. Both hold the
+robot's other joints (the tailed robot's leg) at the model's reference pose. The system
+turns (phi, its J and drift, q) into its control state (FloatingBase.control_state: the
+floating arm's state carries its arm's angles too).
 
-What the model starts from is what the controller measures: the error e gives R, the drift
-f = J_r^-1(phi) I_c^-1 R^T L gives L, and the joints' angles are read from their servos'
-encoders (the simulation's qpos) when the plan starts. The joints follow their rates at once
-(the servos' speed loop, 5 ms, is not modelled), and their limits move with q: towards a
-stop a joint may move only at the stop rule's speed (nsa.systems.stops), which the planner
-keeps at every predicted state (`limits`).
+What the model starts from is what the controller measures: the attitude's error e[:3]
+gives R, the drift f[:3] = J_r^-1(phi) I_c^-1 R^T L gives L, and the joints' angles are
+read from their servos' encoders (the simulation's qpos) when the plan starts. The joints
+follow their rates at once (the servos' speed loops are not modelled), and their limits
+move with q: towards a stop a joint may move only at the stop rule's speed
+(nsa.systems.stops), which the planner keeps at every predicted state (`limits`).
 """
 
 from __future__ import annotations
@@ -29,96 +32,105 @@ from typing import NamedTuple
 import numpy as np
 
 from nsa.control.base import InputLimits
+from nsa.gl import import_mujoco
 from nsa.linalg import bmv, solve
 from nsa.systems import so3
+from nsa.systems.momentum import bind_fields
 from nsa.systems.prediction import PlantModel
+
+mujoco = import_mujoco()
+
+
+class MomentumProbe:
+    """J_b (N, 3, k) and I_c^-1 (N, 3, 3) of `system` (a FloatingBase) at any steering
+    joints' angles q (N, k), body axes: the robot placed level (body axes are world axes)
+    with its other joints at the model's reference pose, and MuJoCo's position stage run
+    there on `nthread` threads (one Batch per number of states asked, kept)."""
+
+    def __init__(self, system, nthread: int):
+        self.system, self.nthread = system, nthread
+        self._batches: dict[int, object] = {}
+
+    def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        batch = self._batches.get(len(q))
+        if batch is None:
+            batch = mujoco.batch.Batch(self.system.model, len(q), nthread=self.nthread)
+            batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+            bind_fields(batch)
+            self._batches[len(q)] = batch
+        attitude = self.system.attitude
+        qpos = batch.qpos
+        qpos[:] = self.system.model.qpos0
+        qpos[:, attitude.qpos_root + 3 : attitude.qpos_root + 7] = (1.0, 0.0, 0.0, 0.0)
+        qpos[:, attitude.qpos] = q
+        batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
+        return attitude.body_maps(batch)
 
 
 class FloatingState(NamedTuple):
-    """Predicted attitudes (N, 4), the steering joints' angles q (N, 2), the angular
+    """Predicted attitudes (N, 4), the steering joints' angles q (N, k), the angular
     momentum (N, 3) about the COM in world axes and the actuators' ranges before the stops
-    narrow them (N, nu, 2); and what follows from them, computed once per state: the
-    rotation vectors phi (N, 3), J_b (N, 3, 2) and the body rate the joints do not make
-    (N, 3) from the tables at q, and the controller's J (N, 3, 2) and drift f (N, 3)."""
+    narrow them (N, nu, 2); and what follows from them, computed once per state: J_b
+    (N, 3, k) and the body rate the joints do not make (N, 3) at q, and the controller's
+    state x (N, n), J (N, n, k) and drift f (N, n)."""
 
     quat: np.ndarray
     q: np.ndarray
     momentum: np.ndarray
     free: np.ndarray
-    phi: np.ndarray
     body_jacobian: np.ndarray
     body_drift: np.ndarray
+    x: np.ndarray
     jacobian: np.ndarray
     drift: np.ndarray
 
 
 class MomentumKinematics(PlantModel):
-    """The model of a FloatingBase with two steering joints, from its MomentumTwin `twin`,
-    of the points of `sim` towards `target`, commanding every `period` seconds."""
+    """The model of a FloatingBase, J_b and I_c^-1 read from `source` (`at(q)`: a
+    MomentumProbe or a MomentumTwin), of the points of `sim` towards `target`, commanding
+    every `period` seconds."""
 
     limits_vary = True  # a joint nearing its stop narrows its servo's range
 
-    def __init__(self, system, twin, sim, target: np.ndarray, period: float):
+    def __init__(self, system, source, sim, target: np.ndarray, period: float):
         super().__init__(system, sim, target, period)
-        self.twin = twin
-        nodes = twin.jacobian.shape[0]
-        # one row per node: J_b's 6 entries, then I_c^-1's 9, for one gather per corner
-        self._table = np.concatenate(
-            [twin.jacobian.reshape(nodes * nodes, 6), twin.inertia_inv.reshape(nodes * nodes, 9)],
-            axis=1,
-        )
-
-    def _tables(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """J_b (N, 3, 2) and I_c^-1 (N, 3, 3) at the joints q (N, 2), bilinear in the
-        tables (held at their edges beyond the ranges, as the twin's)."""
-        twin, nodes = self.twin, self.twin.jacobian.shape[0]
-        scaled = np.clip((q - twin.lo) / twin.spacing, 0.0, nodes - 1.000001)
-        cell = scaled.astype(np.int64)
-        frac = scaled - cell
-        at = cell[:, 0] * nodes + cell[:, 1]
-        f0, f1 = frac[:, :1], frac[:, 1:]
-        rows = (
-            (1 - f0) * (1 - f1) * self._table[at]
-            + (1 - f0) * f1 * self._table[at + 1]
-            + f0 * (1 - f1) * self._table[at + nodes]
-            + f0 * f1 * self._table[at + nodes + 1]
-        )
-        return rows[:, :6].reshape(-1, 3, 2), rows[:, 6:].reshape(-1, 3, 3)
+        self.source = source
+        # the stop rule's joints, as columns of q
+        self._stopped = [list(system.attitude.qpos).index(a) for a in system.stops.qpos]
 
     def _state(self, quat, q, momentum, free) -> FloatingState:
-        body_jacobian, inertia_inv = self._tables(q)
+        body_jacobian, inertia_inv = self.source.at(q)
         body_momentum = np.einsum("nji,nj->ni", so3.quat_to_mat(quat), momentum)  # R^T L
         body_drift = bmv(inertia_inv, body_momentum)
         phi = so3.quat_to_rotvec(quat)
         to_rate = so3.right_jacobian_inv(phi)
-        return FloatingState(
-            quat, q, momentum, free, phi, body_jacobian, body_drift,
-            to_rate @ body_jacobian, bmv(to_rate, body_drift),
-        )  # fmt: skip
+        x, J, f = self.system.control_state(
+            phi, to_rate @ body_jacobian, bmv(to_rate, body_drift), q
+        )
+        return FloatingState(quat, q, momentum, free, body_jacobian, body_drift, x, J, f)
 
     def start(self, e: np.ndarray, f: np.ndarray, copies: int) -> FloatingState:
-        """`copies` plan states per point (point-major) from the error e (B, 3), the drift
-        f (B, 3) and the joints' angles the encoders read now."""
-        q = self.sim.qpos[:, self.system.stops.qpos]
+        """`copies` plan states per point (point-major) from the error e (B, n), the drift
+        f (B, n) and the joints' angles the encoders read now."""
+        q = self.sim.qpos[:, self.system.attitude.qpos]
         if len(q) != len(e):
             raise ValueError(f"the model has {len(q)} points, the plan {len(e)}")
         # e = log(R^T R_d), so R = R_d exp(-e)
-        quat = so3.quat_mul(
-            np.broadcast_to(so3.rotvec_to_quat(self.target), (len(e), 4)), so3.rotvec_to_quat(-e)
-        )
-        body_jacobian, inertia_inv = self._tables(q)
+        target = so3.rotvec_to_quat(self.target[:3])
+        quat = so3.quat_mul(np.broadcast_to(target, (len(e), 4)), so3.rotvec_to_quat(-e[:, :3]))
+        _, inertia_inv = self.source.at(q)
         phi = so3.quat_to_rotvec(quat)
-        body_drift = solve.batch(so3.right_jacobian_inv(phi), f[..., None])[..., 0]
+        body_drift = solve.batch(so3.right_jacobian_inv(phi), f[:, :3, None])[..., 0]
         body_momentum = solve.batch(inertia_inv, body_drift[..., None])[..., 0]  # I_c w
         momentum = bmv(so3.quat_to_mat(quat), body_momentum)
         s = self._state(quat, q, momentum, self.system.free_range(self.sim))
         return FloatingState(*(np.repeat(a, copies, axis=0) for a in s))
 
     def state(self, s: FloatingState) -> np.ndarray:
-        return s.phi
+        return s.x
 
     def error(self, s: FloatingState) -> np.ndarray:
-        return self.system.error(self.target, s.phi)
+        return self.system.error(self.target, s.x)
 
     def jacobian(self, s: FloatingState) -> np.ndarray:
         return s.jacobian
@@ -130,15 +142,16 @@ class MomentumKinematics(PlantModel):
         """The limits at the predicted joints: `now`'s map from inputs to controls, the
         servos' ranges narrowed by the stop rule at s.q, and the range barrier's gradient
         there (System.control_range and range_barrier at a predicted state)."""
-        ranges = self.system.stops.narrow(s.free.copy(), s.q)
+        q = s.q[:, self._stopped]
+        ranges = self.system.stops.narrow(s.free.copy(), q)
         return InputLimits(
-            now.G, now.c, ranges[..., 0], ranges[..., 1], self.system.range_gradient(s.q)
+            now.G, now.c, ranges[..., 0], ranges[..., 1], self.system.range_gradient(q)
         )
 
     def advance(self, s: FloatingState, J: np.ndarray, u: np.ndarray, h: float) -> FloatingState:
-        """h seconds under the joints' rates u (N, 2): R turns at the body rate w (R <- R
-        exp([w] h)), the joints move at u. J (that of phi) is not needed: w comes from the
-        tables."""
+        """h seconds under the joints' rates u (N, k): R turns at the body rate w (R <- R
+        exp([w] h)), the joints move at u. J (the controller's) is not needed: w comes
+        from J_b."""
         w = bmv(s.body_jacobian, u) + s.body_drift
         quat = so3.quat_mul(s.quat, so3.rotvec_to_quat(w * h))
         quat /= np.linalg.norm(quat, axis=-1, keepdims=True)

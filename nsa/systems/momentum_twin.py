@@ -13,10 +13,13 @@ steering joints q. `MomentumTwin.of` tabulates I_c^-1 and J_b over the joints' r
 held within its servo's range and the stop rule (nsa.systems.stops) and changed at no more
 than its braking deceleration: the paths a servo could follow. It is what the reachability planner
 (nsa.reachability) searches over; tests/test_reachability.py checks it against MuJoCo.
+`MomentumTwin.at` interpolates the tables at any joints' angles: the planners' model of the
+tailed robot reads them there (nsa.systems.momentum_prediction).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numba
@@ -25,7 +28,7 @@ import numpy as np
 from nsa.compiled import jit
 from nsa.gl import import_mujoco
 from nsa.systems import so3
-from nsa.systems.momentum import FreeAttitude, bind_fields, body_rate_jacobian, momentum_map
+from nsa.systems.momentum import FreeAttitude, bind_fields, momentum_map
 from nsa.systems.stops import stopping_speed
 
 mujoco = import_mujoco()
@@ -68,23 +71,49 @@ class MomentumTwin:
         batch = placed(system, x0)
         batch.qpos[:, stops.qpos] = grid
         batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
-        A_w, A_s = momentum_map(batch, attitude.layout)
+        body_jacobian, inertia_inv = attitude.body_maps(batch)
         clearance = system.landing_clearance(batch)
-        if attitude_qpos(model, attitude) != list(stops.qpos):
+        if list(attitude.qpos) != list(stops.qpos):
             raise ValueError(f"{system.name}: the steering joints and the servos differ in order")
         shape = (nodes, nodes)
         speed = model.actuator_ctrlrange[stops.actuators] / stops.gear[:, None]
         return cls(
             lo.copy(),
             (hi - lo) / (nodes - 1),
-            np.linalg.inv(A_w).reshape(*shape, 3, 3),
-            body_rate_jacobian(A_w, A_s, attitude.cols).reshape(*shape, 3, 2),
+            inertia_inv.reshape(*shape, 3, 3),
+            body_jacobian.reshape(*shape, 3, 2),
             np.sort(speed, axis=1),
             hi.copy(),
             stops.brake.copy(),
             stops.reaction.copy(),
             np.full(shape, np.inf) if clearance is None else np.array(clearance).reshape(shape),
         )
+
+    @functools.cached_property
+    def _rows(self) -> np.ndarray:
+        """One row per node: J_b's 6 entries, then I_c^-1's 9, for one gather per corner."""
+        nodes = len(self.jacobian)
+        return np.concatenate(
+            [self.jacobian.reshape(nodes**2, 6), self.inertia_inv.reshape(nodes**2, 9)], axis=1
+        )
+
+    def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """J_b (N, 3, 2) and I_c^-1 (N, 3, 3) at the joints q (N, 2), bilinear in the
+        tables (held at their edges beyond the ranges)."""
+        nodes = len(self.jacobian)
+        scaled = np.clip((q - self.lo) / self.spacing, 0.0, nodes - 1.000001)
+        cell = scaled.astype(np.int64)
+        frac = scaled - cell
+        at = cell[:, 0] * nodes + cell[:, 1]
+        f0, f1 = frac[:, :1], frac[:, 1:]
+        table = self._rows
+        rows = (
+            (1 - f0) * (1 - f1) * table[at]
+            + (1 - f0) * f1 * table[at + 1]
+            + f0 * (1 - f1) * table[at + nodes]
+            + f0 * f1 * table[at + nodes + 1]
+        )
+        return rows[:, :6].reshape(-1, 3, 2), rows[:, 6:].reshape(-1, 3, 3)
 
     def run(
         self,
@@ -140,11 +169,6 @@ class MomentumTwin:
             us,
         )
         return cost, final, clear, (qs if record else None), (us if record else None)
-
-
-def attitude_qpos(model, attitude: FreeAttitude) -> list[int]:
-    """The qpos addresses of the attitude's steering joints, in its column order."""
-    return [int(model.jnt_qposadr[model.dof_jntid[d]]) for d in attitude.dofs]
 
 
 def placed(system, x0: np.ndarray):

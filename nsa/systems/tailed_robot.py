@@ -33,12 +33,15 @@ the robot falls; one whose tail touches the floor there has failed (`scored_fail
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from nsa.errors import SpecError
 from nsa.systems import so3
-from nsa.systems.base import Measure, Observation
+from nsa.systems.base import Measure
 from nsa.systems.floating import FloatingBase
+from nsa.systems.momentum_twin import MomentumTwin
 from nsa.systems.stops import ServoStops
 
 TAIL = ("tail_pitch", "tail_yaw")
@@ -88,8 +91,16 @@ class TailedRobot(FloatingBase):
         self._tip_radius = float(m.geom_size[self._tip, 0])
 
     # --- the control state -------------------------------------------------------------
-    def observe(self, sim) -> Observation:
-        return Observation(*self.attitude.observe(sim))
+    def momentum_source(self, sim) -> MomentumTwin:
+        """The momentum twin's tables (the leg at rest), which the reachability ceiling
+        searches on too: one bilinear read per predicted state, where the probe runs a
+        position stage."""
+        return self.twin
+
+    @functools.cached_property
+    def twin(self) -> MomentumTwin:
+        """The momentum twin at the model's reference pose, tabulated once per system."""
+        return MomentumTwin.of(self, np.zeros(self.n + len(self.setup_names)))
 
     def error(self, target: np.ndarray, x: np.ndarray) -> np.ndarray:
         """e = log(R(x)^T R(target)), a rotation vector: |e| is the angle to the target.
