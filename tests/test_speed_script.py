@@ -196,8 +196,10 @@ def test_the_planning_time_script_reports_each_planner_against_the_period(tmp_pa
         "--starts", "1", "--repeats", "1", "--json", out,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "floating_arm: no benchmark with the planners" in proc.stdout
-    result = json.loads(out.read_text())["systems"]["unicycle"]
+    systems = json.loads(out.read_text())["systems"]
+    arm = systems["floating_arm"]  # it plans every 0.2 s (replan), commanding every 10 ms
+    assert arm["benchmark"] == "mpc" and arm["ms_between_plans"]["nsa_mpc"] == 200.0
+    result = systems["unicycle"]
     assert result["benchmark"] == "mpc" and result["ms_between_plans"]["nsa_mpc"] == 20.0
     assert set(result["ms_per_command"]) == {"nsa", "nsa_mpc", "mpc"}
     for spread in result["ms_per_command"].values():
