@@ -3,6 +3,8 @@ MuJoCo, the tailed robot's (from the momentum twin's tables) and the floating ar
 position stage per predicted state), and the planners on it: its limits at every predicted
 knot, and following a plan between plans (`replan`)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -24,10 +26,10 @@ def benchmark(name: str, robot=ROBOT):
     return bench, bench.make_system(robot)
 
 
-def measured(system, x0, spin=None):
-    """What a controller sees at the starts x0 (file units converted), with the base
-    turning at `spin` (B, 3) rad/s, body axes, if given: e, J, f, the limits and the
-    batch, placed at the position stage."""
+def measured(system, x0, spin=None, target=None):
+    """What a controller sees at the starts x0 (file units converted) towards `target`
+    (default zero), with the base turning at `spin` (B, 3) rad/s, body axes, if given: e,
+    J, f, the limits and the batch, placed at the position stage."""
     batch = placed(system, x0)
     if spin is not None:
         root = system.attitude.dof_root
@@ -36,7 +38,7 @@ def measured(system, x0, spin=None):
     G, c = system.actuator_map(batch)
     ranges = system.control_range(batch)
     limits = InputLimits(G, c, ranges[..., 0], ranges[..., 1], system.range_barrier(batch))
-    target = np.zeros(system.n)
+    target = np.zeros(system.n) if target is None else target
     return system.error(target, obs.x), obs.J, obs.f, limits, batch
 
 
@@ -113,20 +115,50 @@ def test_the_model_tells_when_a_jump_lands():
     assert (system.prediction(placed(system, x0), np.zeros(3), 0.001).time_left() > 1.7).all()
 
 
+def arm_planner(**settings):
+    """The floating arm's NSA-MPC (benchmarks/floating_arm/mpc.toml) with `settings`."""
+    bench = load_benchmark(benchmark_path(get_system("floating_arm"), "mpc"))
+    return dataclasses.replace(bench.build_controllers()["nsa_mpc"], **settings)
+
+
 @pytest.mark.parametrize("constrain", [True, False])
-def test_the_plan_keeps_the_tails_range_at_every_predicted_step(constrain):
-    """From starts with the tail 8 deg from its stop and wide samples, the tail the model
+@pytest.mark.parametrize(
+    "robot, name, period, aim_at_stop, make",
+    [
+        # the tail's pitch (setup column 3) 8 deg from its stop, 25 ms knots
+        (
+            "tailed_robot", "flight", 0.001, False,
+            lambda **s: NSAMPC(**GAINS, plan_horizon=0.2, knots=4, tail=0.2, **s),
+        ),
+        # the shoulder's yaw (state column 3) 8 deg from its stop, 0.5 s knots
+        (
+            "floating_arm", "default", 0.01, True,
+            lambda **s: arm_planner(plan_horizon=2.0, knots=4, tail=0.5, replan=0.0, **s),
+        ),
+    ],
+)  # fmt: skip
+def test_the_plan_keeps_the_joints_ranges_at_every_predicted_step(
+    robot, name, period, aim_at_stop, make, constrain
+):
+    """From starts with a joint 8 deg from its stop and wide samples, the joints the model
     predicts under the plan (each input scaled into the servos' ranges that the stop rule
-    narrows at the predicted joints, as the planner runs it) stays within its range, and
-    every knot is within those ranges where it starts; unconstrained, the plan drives the
-    tail past its stop."""
-    bench, system = benchmark("flight")
+    narrows at the predicted joints, as the planner runs it) stay within their ranges, and
+    every knot is within those ranges where it starts; unconstrained, the plan drives a
+    joint past its stop."""
+    bench, system = benchmark(name, get_system(robot))
     x0 = bench.initial_states(system)[::25]
     x0[:, 3] = np.deg2rad(82.0)
-    e, J, f, limits, batch = measured(system, x0)
-    planner = NSAMPC(**GAINS, plan_horizon=0.2, knots=4, tail=0.2, spread=2.0, constrain=constrain)
-    model = system.prediction(batch, np.zeros(3), 0.001)
+    # towards a level attitude, which drives the tail (not in the error) to its stop; the
+    # arm's joints are in the error: its shoulder's yaw is aimed at its stop
+    target = np.zeros(system.n)
+    if aim_at_stop:
+        target[3] = system.stops.range[0, 1]
+    e, J, f, limits, batch = measured(system, x0, target=target)
+    planner = make(spread=2.0, constrain=constrain)
+    model = system.prediction(batch, target, period)
     plan, _ = planner.plan(e, J, f, limits, model)
+    stopped = [list(system.attitude.qpos).index(a) for a in system.stops.qpos]
+    lo, hi = system.stops.range.T
     s, outside, past = model.start(e, f, 1), 0.0, 0.0
     for k in range(planner.knots):
         for sub in range(planner.substeps):
@@ -136,10 +168,10 @@ def test_the_plan_keeps_the_tails_range_at_every_predicted_step(constrain):
             if sub == 0:
                 outside = max(outside, (ctrl - within.hi).max(), (within.lo - ctrl).max())
             s = model.advance(s, model.jacobian(s), u, planner.knot_time / planner.substeps)
-            lo, hi = system.tail_range.T
-            past = max(past, (s.q - hi).max(), (lo - s.q).max())
+            q = s.q[:, stopped]
+            past = max(past, (q - hi).max(), (lo - q).max())
     if constrain:
-        # the Euler steps (25 ms) of a 25 ms exponential approach: within rounding of it
+        # the Euler steps of the stop rule's exponential approach: within rounding of it
         assert outside <= 0.01 and past <= 1e-3, (outside, past)  # rad/s of 10, rad
     else:
         assert outside > 0.1 and past > np.deg2rad(1.0), (outside, past)
