@@ -177,6 +177,24 @@ def test_the_plan_keeps_the_joints_ranges_at_every_predicted_step(
         assert outside > 0.1 and past > np.deg2rad(1.0), (outside, past)
 
 
+def test_the_arms_plan_depends_on_its_point_alone():
+    """The floating arm's plans, made together or one by one (the probe's position stage
+    over the batch of every point's samples, or over one point's), bit for bit, and the
+    same on rerun: a sweep plans the same chunked or not."""
+    bench, system = benchmark("default", get_system("floating_arm"))
+    x0 = bench.initial_states(system)[::23]
+    planner = arm_planner(plan_horizon=2.0, knots=4, tail=0.5, replan=0.0)
+
+    def plans(starts):
+        e, J, f, limits, batch = measured(system, starts)
+        return planner.plan(e, J, f, limits, system.prediction(batch, np.zeros(7), 0.01))[0]
+
+    together = plans(x0)
+    alone = np.concatenate([plans(x0[i : i + 1]) for i in range(len(x0))])
+    np.testing.assert_array_equal(together, alone)
+    np.testing.assert_array_equal(plans(x0), together)
+
+
 def test_between_plans_the_planner_follows_its_plan():
     """With replan = 3 periods, the second and third commands are the plan's first knot
     (still in it), though the error moved; the fourth is planned again."""
