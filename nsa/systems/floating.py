@@ -1,7 +1,8 @@
 """What the free-floating systems share (the tailed robot, the floating arm): the base's
 attitude, a rotation vector steered through conserved angular momentum by servo joints
-(nsa.systems.momentum.FreeAttitude), one velocity servo per steering joint, and the checks
-of the attitude and of the joints' ranges."""
+(nsa.systems.momentum.FreeAttitude), one velocity servo per steering joint, the planners'
+model of that attitude (nsa.systems.momentum_prediction), and the checks of the attitude
+and of the joints' ranges."""
 
 from __future__ import annotations
 
