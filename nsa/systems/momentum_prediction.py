@@ -98,8 +98,10 @@ class MomentumKinematics(PlantModel):
         # the stop rule's joints, as columns of q
         self._stopped = [list(system.attitude.qpos).index(a) for a in system.stops.qpos]
 
-    def _state(self, quat, q, momentum, free) -> FloatingState:
-        body_jacobian, inertia_inv = self.source.at(q)
+    def _state(self, quat, q, momentum, free, maps=None) -> FloatingState:
+        """The plan state at (quat, q, momentum, free); `maps`: J_b and I_c^-1 at q, if
+        already read from the source."""
+        body_jacobian, inertia_inv = self.source.at(q) if maps is None else maps
         body_momentum = np.einsum("nji,nj->ni", so3.quat_to_mat(quat), momentum)  # R^T L
         body_drift = bmv(inertia_inv, body_momentum)
         phi = so3.quat_to_rotvec(quat)
@@ -118,12 +120,12 @@ class MomentumKinematics(PlantModel):
         # e = log(R^T R_d), so R = R_d exp(-e)
         target = so3.rotvec_to_quat(self.target[:3])
         quat = so3.quat_mul(np.broadcast_to(target, (len(e), 4)), so3.rotvec_to_quat(-e[:, :3]))
-        _, inertia_inv = self.source.at(q)
+        maps = self.source.at(q)  # read once: the probe runs a position stage
         phi = so3.quat_to_rotvec(quat)
         body_drift = solve.batch(so3.right_jacobian_inv(phi), f[:, :3, None])[..., 0]
-        body_momentum = solve.batch(inertia_inv, body_drift[..., None])[..., 0]  # I_c w
+        body_momentum = solve.batch(maps[1], body_drift[..., None])[..., 0]  # I_c w
         momentum = bmv(so3.quat_to_mat(quat), body_momentum)
-        s = self._state(quat, q, momentum, self.system.free_range(self.sim))
+        s = self._state(quat, q, momentum, self.system.free_range(self.sim), maps)
         return FloatingState(*(np.repeat(a, copies, axis=0) for a in s))
 
     def state(self, s: FloatingState) -> np.ndarray:
