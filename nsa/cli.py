@@ -13,7 +13,7 @@ from nsa.grid import Axis
 from nsa.sensing import Sensing
 from nsa.spec import Benchmark, benchmark_path, load_benchmark
 from nsa.sweep import check_memory
-from nsa.systems import SYSTEMS, System, get_system
+from nsa.systems import System, get_system, system_names
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -41,7 +41,7 @@ def number(text: str) -> float:
 
 def add_benchmark_options(p: argparse.ArgumentParser) -> None:
     """The system, its benchmark file, and the sensing a run applies."""
-    p.add_argument("system", nargs="?", help=f"one of: {', '.join(sorted(SYSTEMS))}")
+    p.add_argument("system", nargs="?", help=f"one of: {', '.join(system_names())}")
     p.add_argument(
         "--benchmark",
         metavar="NAME",
@@ -152,7 +152,7 @@ def configure(args: argparse.Namespace) -> tuple[System, Benchmark, Path]:
     """The system, the benchmark as the arguments ask, and the benchmark's file; a
     BenchmarkError if anything does not fit."""
     if args.system is None:
-        raise UsageError(f"which system? one of: {', '.join(sorted(SYSTEMS))}")
+        raise UsageError(f"which system? one of: {', '.join(system_names())}")
     cls = get_system(args.system)
     if args.spec is not None and args.benchmark is not None:
         raise UsageError("give --benchmark NAME or --spec FILE, not both")

@@ -22,7 +22,7 @@ from nsa.control.mpc import input_scale, into_limits
 from nsa.errors import BenchmarkError
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, load_benchmark
-from nsa.systems import SYSTEMS, get_system
+from nsa.systems import get_system, system_names
 
 EULER_STEP = 0.002  # s: the prediction's integration step, far below a plan's knots
 
@@ -81,7 +81,7 @@ def prediction_error(system, bench, x0: np.ndarray, horizon: float, seed: int = 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("systems", nargs="*", default=sorted(SYSTEMS))
+    parser.add_argument("systems", nargs="*", default=system_names())
     parser.add_argument("--horizon", type=float, default=1.0, help="s")
     parser.add_argument("--starts", type=int, default=8)
     parser.add_argument("--benchmark", help="a benchmark of each system (default: its default)")

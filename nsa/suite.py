@@ -48,7 +48,7 @@ from nsa.grid import Axis
 from nsa.limits import limit_command
 from nsa.linalg import bmv
 from nsa.spec import Benchmark, benchmark_files, benchmark_path, load_benchmark
-from nsa.systems import SYSTEMS, OneData, System, get_system
+from nsa.systems import OneData, System, get_system, system_names
 
 mujoco = import_mujoco()  # through the guard, as everywhere in the package
 
@@ -241,7 +241,7 @@ def tasks(system_name: str) -> tuple[str, ...]:
     return (DEFAULT_TASK, *benchmark_files(get_system(system_name)))
 
 
-ALL_TASKS = tuple((name, task) for name in SYSTEMS for task in tasks(name))
+ALL_TASKS = tuple((name, task) for name in system_names() for task in tasks(name))
 
 
 def load(

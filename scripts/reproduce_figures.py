@@ -22,7 +22,7 @@ import numpy as np
 
 from nsa import plots, results
 from nsa.spec import benchmark_files
-from nsa.systems import SYSTEMS, System
+from nsa.systems import System, get_system, system_names
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -286,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     me = " ".join(["python scripts/reproduce_figures.py", *(argv or sys.argv[1:])])
 
     sweeps: dict[tuple[str, str], Sweep | Missing] = {}
-    for name, cls in SYSTEMS.items():
+    for name, cls in ((n, get_system(n)) for n in system_names()):
         for bench in benchmark_files(cls):
             try:
                 sweeps[name, bench] = Sweep.read(args.results / name / bench, cls)
@@ -300,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
 
     for fig in FIGURES:
         sweep = sweeps.get((fig.system, fig.benchmark))
-        if fig.system not in SYSTEMS:
+        if fig.system not in system_names():
             print(f"{fig.name}: skipped, waits for the {fig.issue} issue")
             rows.append((fig.name, fig.shows, f"waits for the {fig.issue} issue"))
             continue

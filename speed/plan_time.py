@@ -36,7 +36,7 @@ from timing import spread  # noqa: E402
 from nsa.control import InputLimits  # noqa: E402
 from nsa.gl import import_mujoco  # noqa: E402
 from nsa.spec import benchmark_files, load_benchmark  # noqa: E402
-from nsa.systems import SYSTEMS  # noqa: E402
+from nsa.systems import get_system, system_names  # noqa: E402
 
 mujoco = import_mujoco()
 
@@ -68,7 +68,7 @@ def planner_benchmark(cls):
 def time_system(name: str, starts: int, repeats: int) -> dict | None:
     """The planners of the system's planner benchmark, as it runs them, timed against the
     time between their plans (its control period, or the planner's `replan`)."""
-    cls = SYSTEMS[name]
+    cls = get_system(name)
     bench = planner_benchmark(cls)
     if bench is None:
         return None
@@ -115,7 +115,7 @@ def time_system(name: str, starts: int, repeats: int) -> dict | None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--systems", default=",".join(sorted(SYSTEMS)))
+    parser.add_argument("--systems", default=",".join(system_names()))
     parser.add_argument("--starts", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--json", type=Path)

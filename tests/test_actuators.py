@@ -9,12 +9,13 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from nsa import resources
 from nsa.actuators import DCMOTOR, SPEED_GAIN, ForceEnvelope, servo_gains
 from nsa.control import BaseController
 from nsa.gl import import_mujoco
 from nsa.limits import at_bound
 from nsa.rollout import rollout
-from nsa.systems import SYSTEMS, get_system
+from nsa.systems import get_system, system_names
 
 mujoco = import_mujoco()
 
@@ -50,10 +51,15 @@ THRUSTERS = {
 }
 
 
+# The package's own systems: each of its actuators is a part with a datasheet here. A system
+# registered by another package brings its own actuators.
+OWN = [name for name in system_names() if get_system(name).home == resources.home()]
+
+
 def motors():
-    """(system name, model, actuator index) of every DC motor of every registered system."""
+    """(system name, model, actuator index) of every DC motor of the package's systems."""
     out = []
-    for name in SYSTEMS:
+    for name in OWN:
         model = get_system(name)().model
         for i in np.flatnonzero(model.actuator_gaintype == DCMOTOR):
             out.append((name, model, int(i)))
@@ -71,7 +77,7 @@ def test_every_dc_motor_has_a_datasheet():
 
 def test_every_actuator_is_a_motor_or_a_thruster_of_a_datasheet():
     found = set()
-    for name in SYSTEMS:
+    for name in OWN:
         model = get_system(name)().model
         found |= {(name, model.actuator(i).name) for i in range(model.nu)}
     assert found == set(DATASHEETS) | set(THRUSTERS)

@@ -80,10 +80,10 @@ GOOD = benchmark_path(get_system("unicycle")).read_text()
         (("heading = 60.0", "heading = nan"), "target must be finite"),
         (("position = 0.01", "position = inf"), "tolerance position"),
         (("horizon = 30.0", "horizon = inf"), "horizon"),
-        (("[controllers.ikc]", "[controllers.pid]"), "controller pid: unknown type 'pid'"),
+        (("[controllers.ikc]", "[controllers.pid]"), "controller pid: unknown controller 'pid'"),
         (
             ("[controllers.ikc]", '[controllers.ikc2]\ntype = "pid"'),
-            "controller ikc2: unknown type",
+            "controller ikc2: unknown controller 'pid'",
         ),
         (
             ("K = [1.0, 1.0, 1.0]\nkK = 0.35\nkN", "K = [1.0, 1.0]\nkK = 0.35\nkN"),
@@ -245,9 +245,9 @@ def model_copy(tmp_path):
     """The package's models, copied to a folder of the user's (includes and all)."""
     import shutil
 
-    from nsa.resources import data_dir
+    from nsa import resources
 
-    shutil.copytree(data_dir("models"), tmp_path / "models")
+    shutil.copytree(resources.home() / "models", tmp_path / "models")
     return tmp_path / "models"
 
 

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from nsa.control import CONTROLLERS, IKC, NSA, Controller, InputLimits
+from nsa.control import IKC, NSA, Controller, InputLimits, controller_class, controller_names
 from nsa.control.nsa import (
     MAX_SWITCH_ANGLE,
     avoidance_term,
@@ -609,12 +609,16 @@ def test_nsa_adds_the_range_slide_only_with_a_range_gain_and_a_barrier():
         NSA(K=(1, 1, 1), range_gain=-1.0)
 
 
-@pytest.mark.parametrize("kind", sorted(CONTROLLERS))
+# This package's own laws, not a third party's registered beside them.
+BUILT_IN = [k for k in controller_names() if controller_class(k).__module__.startswith("nsa.")]
+
+
+@pytest.mark.parametrize("kind", BUILT_IN)
 def test_every_built_in_law_gives_a_point_what_the_batch_gives_it(kind):
     """Each law is written once, per point, and run batched: a batch's commands are, bit for
     bit, those of its points one by one (on the unicycle's J, which every law takes), the
     QP's too, with limits that bind and a barrier gradient."""
-    cls = CONTROLLERS[kind]
+    cls = controller_class(kind)
     controller = cls(K=(1.0, 2.0, 0.5)) if issubclass(cls, Controller) else cls()
     x = RNG.uniform(-2.0, 2.0, size=(64, 3))
     e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
@@ -634,11 +638,14 @@ def test_every_built_in_law_gives_a_point_what_the_batch_gives_it(kind):
 
 
 HEAP_CHECK = """
+import sys
+
 import numpy as np
 from numba.core.runtime import rtsys
-from nsa.control import CONTROLLERS, NSA, Controller, InputLimits
+from nsa.control import NSA, Controller, InputLimits, controller_class
 from nsa.systems import Unicycle
 
+KINDS = sys.argv[1:]  # the built-in laws
 rng = np.random.default_rng(0)
 unicycle = Unicycle()
 
@@ -660,7 +667,7 @@ J0 = unicycle.jacobian(np.zeros((1, 3)))[0]  # its null direction: (0, 1, 0)
 cases = {
     kind: case(cls(K=(1.0, 2.0, 0.5)) if issubclass(cls, Controller) else cls(), 3, 2,
                unicycle.error(np.zeros(3), x)[0], unicycle.jacobian(x)[0], grad=True)
-    for kind, cls in CONTROLLERS.items()
+    for kind, cls in ((k, controller_class(k)) for k in KINDS)
 }
 cases["nsa escape"] = case(NSA(K=(1, 1, 1)), 3, 2, np.array([0.0, 1.0, 0.0]), J0)
 cases["nsa range slide"] = case(NSA(K=(1, 1, 1), range_gain=0.5), 3, 2, grad=True)
@@ -689,9 +696,13 @@ def test_the_compiled_laws_take_nothing_from_the_heap_per_point(tmp_path):
     script.write_text(HEAP_CHECK)
     env = dict(os.environ, NUMBA_NRT_STATS="1")
     proc = subprocess.run(
-        [sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600
+        [sys.executable, str(script), *BUILT_IN],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     extra = dict(line.rsplit(" ", 1) for line in proc.stdout.splitlines())
-    assert len(extra) >= len(CONTROLLERS) + 6, proc.stdout
+    assert len(extra) >= len(BUILT_IN) + 6, proc.stdout
     assert all(v == "0" for v in extra.values()), extra

@@ -83,7 +83,7 @@ def _use_from_elsewhere(python: Path, work: Path, expect_inside: Path, fresh: bo
     where = _sh(
         python,
         "-c",
-        "import nsa, nsa.resources as r; print(nsa.__file__); print(r.data_dir('models'))",
+        "import nsa, nsa.resources as r; print(nsa.__file__); print(r.home() / 'models')",
         cwd=work,
         env=env,
     ).stdout.split()

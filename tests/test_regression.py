@@ -1,6 +1,6 @@
 """CI regression: every benchmark with a ci_size runs on that reduced grid and must match its
-committed baseline, results/SYSTEM/BENCHMARK/ci/ (made by the command in its summary.json,
-with the marginal check on: nsa.marginal).
+committed baseline, results/SYSTEM/BENCHMARK/ci/ in the system's home (made by the command
+in its summary.json, with the marginal check on: nsa.marginal).
 
 The run starts from the grid moved by 1e-12 of its scale, so that its floating-point results
 differ from the baseline's in the last bits, as another CPU's would (its libm and SIMD paths
@@ -17,7 +17,6 @@ round otherwise). Compared, per controller:
 """
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,13 +28,12 @@ from nsa.marginal import REFERENCE_DIRECTIONS, grid_scale
 from nsa.metrics import drift_groups
 from nsa.spec import Benchmark, benchmark_files, load_benchmark
 from nsa.sweep import sweep
-from nsa.systems import SYSTEMS
+from nsa.systems import get_system, system_names
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
-# Every benchmark with a ci_size has a CI baseline: results/SYSTEM/BENCHMARK/ci.
+# Every benchmark with a ci_size has a CI baseline: System.results_dir() / BENCHMARK / "ci".
 CI_BENCHMARKS = [
     (system, name)
-    for system, cls in sorted(SYSTEMS.items())
+    for system, cls in ((n, get_system(n)) for n in system_names())
     for name, path in benchmark_files(cls).items()
     if load_benchmark(path).ci_size is not None
 ]
@@ -102,7 +100,7 @@ def compare(label: str, base: dict, now: dict) -> list[str]:
 # Every benchmark that names a reachability ceiling (nsa.ceiling).
 CEILINGS = [
     (system, name)
-    for system, cls in sorted(SYSTEMS.items())
+    for system, cls in ((n, get_system(n)) for n in system_names())
     for name, path in benchmark_files(cls).items()
     if load_benchmark(path).ceiling is not None
 ]
@@ -112,7 +110,7 @@ CEILINGS = [
 def test_every_ceiling_is_current_for_its_benchmark_and_model(system_name, name):
     """A ceiling file is planned for its benchmark's task (horizon, tolerance, limits) and
     grid on the model as it is now; a changed one needs it planned again."""
-    cls = SYSTEMS[system_name]
+    cls = get_system(system_name)
     path = benchmark_files(cls)[name]
     bench = load_benchmark(path)
     system = bench.make_system(cls)
@@ -128,25 +126,29 @@ def test_every_ceiling_is_current_for_its_benchmark_and_model(system_name, name)
     assert len(data["reached"]) == len(starts) == data["n"]
 
 
-def test_every_system_has_a_ci_baseline():
-    assert {system for system, _ in CI_BENCHMARKS} == set(SYSTEMS)
+@pytest.mark.parametrize("system_name", system_names())
+def test_every_system_has_a_ci_baseline(system_name):
+    assert any(system == system_name for system, _ in CI_BENCHMARKS), (
+        f"{system_name}: no benchmark with a ci_size"
+    )
 
 
 def _baseline(system_name: str, name: str):
-    folder = RESULTS / system_name / name / "ci"
-    bench = load_benchmark(benchmark_files(SYSTEMS[system_name])[name])
+    cls = get_system(system_name)
+    folder = cls.results_dir() / name / "ci"
+    bench = load_benchmark(benchmark_files(cls)[name])
     bench = bench.with_overrides(size=bench.ci_size)
     again = (
         f"python -m nsa.bench {system_name} --benchmark {name} --grid --size {bench.ci_size} "
-        f"--marginal {REFERENCE_DIRECTIONS} --out {folder.relative_to(RESULTS.parent)} --quiet"
+        f"--marginal {REFERENCE_DIRECTIONS} --out {folder} --quiet"
     )
     assert (folder / "points.json").exists(), f"no CI baseline: make it with `{again}`"
     summary, points = results.read_summary(folder), results.read_points(folder)
     assert bench.to_json() == summary["benchmark"], (
-        f"results/{system_name}/{name}/ci is stale for {name}.toml: regenerate it with `{again}`"
+        f"{folder} is stale for {name}.toml: regenerate it with `{again}`"
     )
     assert all("marginal" in c for c in points["controllers"].values()), (
-        f"results/{system_name}/{name}/ci has no marginal check: regenerate it with `{again}`"
+        f"{folder} has no marginal check: regenerate it with `{again}`"
     )
     return bench, points
 
@@ -154,7 +156,7 @@ def _baseline(system_name: str, name: str):
 @pytest.mark.parametrize("system_name, name", CI_BENCHMARKS)
 def test_robust_outcomes_and_medians_match_baseline(system_name, name):
     bench, points = _baseline(system_name, name)
-    system = bench.make_system(SYSTEMS[system_name])  # the moved starts' system too
+    system = bench.make_system(get_system(system_name))  # the moved starts' system too
     moved = shifted(bench, system.initial_names, SHIFT)
     moved.check(system)
     _, initial, rollouts = sweep(system, moved, progress=False)

@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 from conftest import run_python
 
+from nsa.systems import get_system, system_names
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -169,13 +171,12 @@ def test_a_rendering_failure_keeps_the_sweep(tmp_path):
     assert (tmp_path / "summary.json").exists() and (tmp_path / "points.json").exists()
 
 
-@pytest.mark.parametrize("system", sorted(__import__("nsa.systems").systems.SYSTEMS))
+@pytest.mark.parametrize("system", system_names())
 def test_every_system_renders(system, tmp_path):
     """Each registered system renders through EGL with its own camera: 0.2 s at 10 fps of
     its default benchmark's default start, every frame drawn (not blank)."""
     from nsa import video
     from nsa.spec import default_benchmark
-    from nsa.systems import get_system
 
     label = list(default_benchmark(get_system(system)).controllers)[-1]  # NSA or NSA-QP
     out = tmp_path / f"{system}.mp4"

@@ -6,12 +6,12 @@ import pytest
 
 from nsa.rollout import Episode, Rollout, concatenate, rollout, run_episode, sampled_steps
 from nsa.spec import benchmark_path, load_benchmark
-from nsa.systems import SYSTEMS
+from nsa.systems import get_system, system_names
 
 # Every system's default benchmark, those whose system keeps state per batch (a current
 # that varies in space, an online current estimate: each lane needs its own), and a jump,
 # whose runs stop at touchdown, so that a lane can end before another.
-CASES = [(name, None, 0.4) for name in SYSTEMS] + [
+CASES = [(name, None, 0.4) for name in system_names()] + [
     ("underwater_vehicle", "vortex", 0.4),
     ("underwater_vehicle", "current_estimated", 0.4),
     ("tailed_robot", "jump", 1.5),
@@ -19,7 +19,7 @@ CASES = [(name, None, 0.4) for name in SYSTEMS] + [
 
 
 def run(name, benchmark, lanes, points=12, horizon=0.4):
-    cls = SYSTEMS[name]
+    cls = get_system(name)
     bench = load_benchmark(benchmark_path(cls, benchmark))
     system = bench.make_system(cls, None)
     x0 = bench.initial_states(system)
@@ -89,7 +89,7 @@ def test_concatenate_counts_a_record_missing_in_a_block_as_zero():
 
 
 def test_an_episode_from_its_benchmark_runs_as_the_keyword_rollout():
-    cls = SYSTEMS["unicycle"]
+    cls = get_system("unicycle")
     bench = load_benchmark(benchmark_path(cls, None)).with_overrides(horizon=0.4)
     system = bench.make_system(cls, None)
     x0 = bench.initial_states(system)
@@ -109,7 +109,7 @@ def test_an_episode_from_its_benchmark_runs_as_the_keyword_rollout():
 
 def test_the_caller_picks_the_sampled_steps():
     """Sampled steps given: the states of those steps, as every-step sampling has them."""
-    cls = SYSTEMS["unicycle"]
+    cls = get_system("unicycle")
     bench = load_benchmark(benchmark_path(cls, None))
     system = bench.make_system(cls, None)
     x0 = bench.initial_states(system)[:4]

@@ -10,7 +10,7 @@ from dm_env import test_utils
 from nsa import suite
 from nsa.rollout import rollout
 from nsa.spec import benchmark_path, default_benchmark, load_benchmark
-from nsa.systems import SYSTEMS
+from nsa.systems import get_system, system_names
 
 
 class UnicycleEnvironmentTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
@@ -24,9 +24,15 @@ class UnicycleEnvironmentTest(test_utils.EnvironmentTestMixin, unittest.TestCase
         )
 
 
-def test_every_system_has_its_tasks():
-    for name in SYSTEMS:
-        assert (name, "stabilize") in suite.ALL_TASKS
+@pytest.mark.parametrize("name", system_names())
+def test_every_system_has_its_tasks(name):
+    assert (name, "stabilize") in suite.ALL_TASKS
+    env = suite.load(name, "stabilize")
+    n = len(get_system(name).state_names)
+    assert env.reset().observation["state"].shape == (n,)
+
+
+def test_a_tasks_action_bounds_are_its_benchmarks_limits():
     env = suite.load("unicycle", "tight_limits")
     spec = env.action_spec()  # the benchmark's halved wheel-speed limits
     assert np.allclose(spec.minimum, -10.0) and np.allclose(spec.maximum, 10.0)
@@ -50,8 +56,8 @@ def env_trajectory(env, controller, limiting):
 # Every controller of every system's default benchmark (the vehicle's NSA is `psc`).
 DEFAULT_CONTROLLERS = [
     (name, label)
-    for name in sorted(SYSTEMS)
-    for label in default_benchmark(SYSTEMS[name]).controllers
+    for name in system_names()
+    for label in default_benchmark(get_system(name)).controllers
 ]
 
 
@@ -64,7 +70,7 @@ PLANNERS = [("unicycle", "mpc", "nsa_mpc", 1.0), ("tailed_robot", "flight_mpc", 
     [(name, "stabilize", label, 1.0) for name, label in DEFAULT_CONTROLLERS] + PLANNERS,
 )
 def test_the_environment_runs_the_runners_trajectory(name, task, label, horizon):
-    cls = SYSTEMS[name]
+    cls = get_system(name)
     bench = (
         default_benchmark(cls) if task == "stabilize" else load_benchmark(benchmark_path(cls, task))
     )

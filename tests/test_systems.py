@@ -5,20 +5,23 @@ conformance test, nsa.bench and nsa.render with no edit to the package."""
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import run_python
+from test_plugins import doc_example
 
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.rollout import rollout
 from nsa.spec import DEFAULT_TAG, benchmark_files, load_benchmark
-from nsa.systems import SYSTEMS, OneData, System, get_system
+from nsa.systems import OneData, System, get_system, system_names
 
 mujoco = import_mujoco()
+ROOT = Path(__file__).resolve().parents[1]
 
 
 # J and f against the simulated motion: held inputs, windows of WINDOW steps, the measured
@@ -145,13 +148,13 @@ def check_system(cls: type[System]) -> None:
         assert r.trajectory.shape[0] == B and r.trajectory.shape[2] == n
 
 
-@pytest.mark.parametrize("name", sorted(SYSTEMS))
+@pytest.mark.parametrize("name", system_names())
 def test_system_conforms(name):
-    check_system(SYSTEMS[name])
+    check_system(get_system(name))
 
 
 def test_a_model_without_the_named_elements_is_rejected():
-    cls = SYSTEMS["unicycle"]
+    cls = get_system("unicycle")
     bare = mujoco.MjModel.from_xml_string(
         '<mujoco><worldbody><body name="b"><joint name="j" type="slide"/><geom size=".1"/>'
         '</body></worldbody><actuator><motor joint="j"/></actuator></mujoco>'
@@ -160,21 +163,21 @@ def test_a_model_without_the_named_elements_is_rejected():
         cls(bare)
 
 
-TOY_MODULE = '''
-"""A toy for the house test: a point on three slides, two of them driven."""
+# A new system is a package of its own: the module, its files in its home, and one
+# entry-point line in its pyproject (README, "A system of your own"). This one also
+# registers a controller (docs/controllers.md's example) that its benchmark names by type.
+TOY_MODULE = """
+\"\"\"A toy: a point on three slides, two of them driven.\"\"\"
 from pathlib import Path
 
 import numpy as np
 
 from nsa.systems import Measure, Observation, System
 
-HERE = Path(__file__).resolve().parent
-
 
 class Toy(System):
     name = "toy"
-    model_file = str(HERE / "toy.xml")
-    benchmarks = HERE / "toy_benchmarks"
+    home = Path(__file__).resolve().parent  # models/toy.xml, benchmarks/toy/, results/toy/
     state_names = ("x", "y", "z")
     angular = (False, False, False)
     input_names = ("vx", "vy")
@@ -194,7 +197,7 @@ class Toy(System):
 
     def set_state(self, sim, x0):
         sim.qpos[:, :3] = x0
-'''
+"""
 
 TOY_MODEL = """
 <mujoco model="toy">
@@ -236,54 +239,91 @@ position = 0.05
 [controllers.ikc]
 K = [1.0, 1.0, 1.0]
 kK = 2.0
+[controllers.damped]
+type = "damped_ik"
+K = [1.0, 1.0, 1.0]
+kK = 2.0
+mu = 0.1
 """
+
+# The per-system tests, as ids carry the system's name (test_systems.py, test_regression.py,
+# test_render.py, test_rollout.py, test_suite.py), that the toy must pass once registered.
+PER_SYSTEM = {
+    "test_system_conforms",
+    "test_every_system_has_a_ci_baseline",
+    "test_robust_outcomes_and_medians_match_baseline",
+    "test_every_system_renders",
+    "test_lanes_give_the_outcome_of_one_batch",
+    "test_every_system_has_its_tasks",
+    "test_the_environment_runs_the_runners_trajectory",
+}
+
+
+def readme_pyproject() -> str:
+    """The pyproject of a system's package as the README gives it."""
+    text = (ROOT / "README.md").read_text()
+    return re.search(r"<!-- example: pyproject.toml.*?-->\n```toml\n(.*?)```", text, re.S).group(1)
 
 
 @pytest.fixture(scope="module")
 def toy(tmp_path_factory):
-    """The three files of a new system, outside the package."""
-    root = tmp_path_factory.mktemp("toy")
-    (root / "toy_system.py").write_text(TOY_MODULE)
-    (root / "toy.xml").write_text(TOY_MODEL)
-    (root / "toy_benchmarks").mkdir()
-    (root / "toy_benchmarks" / "reach.toml").write_text(TOY_BENCHMARK)
-    return root
+    """The toy's package, built and installed (pip --target) into a folder of its own, as
+    a third party's would be: (that folder, the package's home)."""
+    source = tmp_path_factory.mktemp("toy_source")
+    package = source / "toy_nsa"
+    (package / "models").mkdir(parents=True)
+    (package / "benchmarks" / "toy").mkdir(parents=True)
+    (source / "pyproject.toml").write_text(readme_pyproject())
+    (package / "__init__.py").write_text(TOY_MODULE)
+    (package / "damped.py").write_text(doc_example())
+    (package / "models" / "toy.xml").write_text(TOY_MODEL)
+    (package / "benchmarks" / "toy" / "reach.toml").write_text(TOY_BENCHMARK)
+    site = tmp_path_factory.mktemp("toy_site")
+    proc = run_python(
+        "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
+        "--target", site, source,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    return site, site / "toy_nsa"
 
 
-def _run(toy: Path, *args: str) -> subprocess.CompletedProcess:
+def _run(site: Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:
     gl = {} if "MUJOCO_GL" in os.environ else {"MUJOCO_GL": "egl"}
-    return run_python(*args, cwd=toy, path=[toy], env=gl, timeout=300)
+    return run_python(*args, cwd=cwd, path=[site], env=gl, timeout=600)
 
 
-def test_a_toy_system_conforms(toy, monkeypatch):
-    monkeypatch.syspath_prepend(str(toy))
-    check_system(get_system("toy_system:Toy"))
-
-
-def test_a_toy_system_runs_through_bench_and_render(toy):
-    proc = _run(toy, "-m", "nsa.bench", "toy_system:Toy", "--grid", "--quiet", "--out", "out")
+def test_a_toy_system_runs_by_its_registered_name_through_bench_and_render(toy, tmp_path):
+    site, _ = toy
+    proc = _run(site, "-m", "nsa.bench", "toy", "--grid", "--quiet", "--out", "out", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert "100.0% (9/9)" in proc.stdout  # z starts at the target: nothing to avoid
-    assert (toy / "out" / "report.md").exists() and (toy / "out" / "trajectories_ikc.png").exists()
+    assert proc.stdout.count("100.0% (9/9)") == 2  # z starts at the target: nothing to avoid
+    assert (tmp_path / "out" / "report.md").exists()
+    assert (tmp_path / "out" / "trajectories_damped.png").exists()
     proc = _run(
-        toy,
-        "-m",
-        "nsa.render",
-        "toy_system:Toy",
-        "--controller",
-        "ikc",
-        "--horizon",
-        "0.3",
-        "--fps",
-        "10",
-        "--width",
-        "64",
-        "--height",
-        "48",
-        "--out",
-        "toy.mp4",
-    )
+        site, "-m", "nsa.render", "toy", "--controller", "damped", "--horizon", "0.3",
+        "--fps", "10", "--width", "64", "--height", "48", "--out", "toy.mp4", cwd=tmp_path,
+    )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    assert (toy / "toy.mp4").stat().st_size > 0
-    proc = _run(toy, "-m", "nsa.report", "out")
+    assert (tmp_path / "toy.mp4").stat().st_size > 0
+    proc = _run(site, "-m", "nsa.report", "out", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_a_toy_system_registered_by_its_package_passes_every_per_system_test(toy):
+    """With the toy's package installed and its CI baseline made as the regression test
+    says to, the suite's per-system tests collect it beside the built-in systems, and it
+    passes each of them."""
+    site, home = toy
+    baseline = home / "results" / "toy" / "reach" / "ci"
+    proc = _run(
+        site, "-m", "nsa.bench", "toy", "--grid", "--size", "2", "--marginal", "4",
+        "--out", baseline, "--quiet", cwd=ROOT,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    proc = _run(
+        site, "-m", "pytest", "tests", "-k", "toy and not a_toy", "-rA", "-p", "no:cacheprovider",
+        cwd=ROOT,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-4000:]
+    passed = re.findall(r"^PASSED tests/\S+::(\w+)\[(\S*)\]", proc.stdout, re.M)
+    assert PER_SYSTEM <= {name for name, ids in passed if "toy" in ids}, proc.stdout[-4000:]

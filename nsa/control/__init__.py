@@ -1,9 +1,8 @@
-"""The controllers, by name; a controller outside the package by its import path.
+"""The controllers: registered by name through the entry-point group `nsa.controllers`
+(nsa.registry), or a controller outside any package by its import path.
 No MuJoCo here: the laws are numpy and compiled per-point kernels (nsa.compiled)."""
 
 from __future__ import annotations
-
-import importlib
 
 from nsa.control.base import BaseController, Controller, InputLimits
 from nsa.control.ikc import IKC
@@ -14,35 +13,23 @@ from nsa.control.passive import Passive
 from nsa.control.qp import NSAQP
 from nsa.control.unicycle_polar import Aicardi, Astolfi
 from nsa.errors import ControllerError
+from nsa.registry import Registry
 
-CONTROLLERS: dict[str, type[BaseController]] = {
-    cls.name: cls
-    for cls in (IKC, NSA, NSAQP, MPC, NSAMPC, Aicardi, Astolfi, JacobianTranspose, Passive)
-}
+REGISTRY = Registry(
+    "nsa.controllers", BaseController, "nsa.control.BaseController", "controller", ControllerError
+)
+
+
+def controller_names() -> list[str]:
+    """The registered controller types (entry-point group `nsa.controllers`, this package's
+    own included), sorted, without importing them."""
+    return REGISTRY.names()
 
 
 def controller_class(kind: str) -> type[BaseController]:
     """The controller registered as `kind`, or the BaseController subclass at the import
-    path `package.module:Class`; ControllerError (one line) says why not."""
-    if ":" not in kind:
-        if kind not in CONTROLLERS:
-            raise ControllerError(
-                f"unknown type {kind!r}; known: "
-                f"{', '.join(CONTROLLERS)} (or a plug-in as "
-                "package.module:Class)"
-            )
-        return CONTROLLERS[kind]
-    module, _, attr = kind.partition(":")
-    try:
-        cls = getattr(importlib.import_module(module), attr)
-    except Exception as err:  # ImportError, AttributeError, or whatever the module raises
-        reason = " ".join(str(err).split())
-        raise ControllerError(
-            f"cannot load controller {kind!r}: {type(err).__name__}: {reason}"
-        ) from None
-    if not (isinstance(cls, type) and issubclass(cls, BaseController)):
-        raise ControllerError(f"{kind!r} is not a subclass of nsa.control.BaseController")
-    return cls
+    path `package.module:Class`; ControllerError, in one line, says why not."""
+    return REGISTRY.load(kind)
 
 
 __all__ = [
@@ -50,7 +37,6 @@ __all__ = [
     "Astolfi",
     "BaseController",
     "Controller",
-    "CONTROLLERS",
     "IKC",
     "InputLimits",
     "JacobianTranspose",
@@ -60,4 +46,5 @@ __all__ = [
     "NSAQP",
     "Passive",
     "controller_class",
+    "controller_names",
 ]

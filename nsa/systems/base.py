@@ -18,12 +18,12 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from nsa import resources
 from nsa.actuators import unlimited_free
 from nsa.compiled import kernel
 from nsa.errors import SpecError
 from nsa.gl import import_mujoco
 from nsa.linalg import wrap_angle
-from nsa.resources import data_dir
 from nsa.systems.prediction import StateKinematics
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL
@@ -98,7 +98,9 @@ class System:
     """
 
     name: ClassVar[str]
-    model_file: ClassVar[str]  # in the package's models/, or an absolute path
+    # Where the system's files are, found by its name: models/NAME.xml, benchmarks/NAME/
+    # and results/NAME/ (its CI baselines). A system of another package sets its own.
+    home: ClassVar[Path] = resources.home()
     state_names: ClassVar[tuple[str, ...]]
     angular: ClassVar[tuple[bool, ...]]  # wrapped in the error; degrees in grid files
     # Initial conditions beyond the control state that a grid may sweep and `set_state`
@@ -110,7 +112,6 @@ class System:
     trail_body: ClassVar[str]  # the body whose path videos draw
     plane: ClassVar[tuple[int, int]] = (0, 1)  # state components of the trajectory plots
     camera: ClassVar[str | None] = None  # a model camera for videos; None: framed from above
-    benchmarks: ClassVar[Path | None] = None  # its benchmark folder; None: the package's
     required: ClassVar[dict[str, tuple[str, ...]]] = {}  # bodies/joints/actuators it reads
     # Per-benchmark settings of the system (a benchmark's [parameters] table), by name with
     # their defaults; a system without any accepts none.
@@ -162,11 +163,16 @@ class System:
 
     @classmethod
     def model_path(cls) -> Path:
-        return data_dir("models") / cls.model_file
+        return cls.home / "models" / f"{cls.name}.xml"
 
     @classmethod
     def benchmark_dir(cls) -> Path:
-        return cls.benchmarks if cls.benchmarks is not None else data_dir("benchmarks") / cls.name
+        return cls.home / "benchmarks" / cls.name
+
+    @classmethod
+    def results_dir(cls) -> Path:
+        """The committed reference runs, by benchmark, and their CI baselines (BENCHMARK/ci)."""
+        return cls.home / "results" / cls.name
 
     @classmethod
     def load_model(cls, path: Path | None = None) -> mujoco.MjModel:

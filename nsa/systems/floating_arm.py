@@ -35,7 +35,6 @@ INPUTS = ARM + WHEELS
 
 class FloatingArm(FloatingBase):
     name = "floating_arm"
-    model_file = "floating_arm.xml"
     state_names = ("rx", "ry", "rz", *ARM)
     angular = (True,) * 7  # degrees in files; the error below wraps none of them
     input_names = tuple(f"{j}_rate" for j in INPUTS)

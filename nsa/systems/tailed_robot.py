@@ -53,7 +53,6 @@ TAIL_TOUCHED = "the tail touched the floor at touchdown"
 
 class TailedRobot(FloatingBase):
     name = "tailed_robot"
-    model_file = "tailed_robot.xml"
     state_names = ("rx", "ry", "rz")
     angular = (True, True, True)
     setup_names = (

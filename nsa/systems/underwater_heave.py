@@ -25,7 +25,6 @@ from nsa.systems.underwater_vehicle import UnderwaterVehicle
 
 class UnderwaterHeave(DepthPose, UnderwaterVehicle):
     name = "underwater_heave"
-    model_file = "underwater_heave.xml"
     input_names = ("surge_speed", "heave_speed", "yaw_rate")
     loops = ("surge", "heave", "yaw")
     rate_names = ("surge_speed", "sway_speed", "heave_speed", "yaw_rate")

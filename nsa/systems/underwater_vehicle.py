@@ -71,7 +71,6 @@ def current_field(
 
 class UnderwaterVehicle(PlanarPose):
     name = "underwater_vehicle"
-    model_file = "underwater_vehicle.xml"
     setup_names = ("current_speed", "current_direction")
     setup_angular = (False, True)
     input_names = ("surge_speed", "yaw_rate")

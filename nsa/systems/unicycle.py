@@ -22,7 +22,6 @@ def yaw_of_quat(q: np.ndarray) -> np.ndarray:
 
 class Unicycle(PlanarPose):
     name = "unicycle"
-    model_file = "unicycle.xml"
     input_names = ("v", "omega")
     trail_body = "chassis"
     required = {
