@@ -14,12 +14,13 @@ import sys
 import time
 from pathlib import Path
 
-from nsa import __version__, cli, report, results, scale
-from nsa.backends import Backend
+from nsa import __version__, cli, report
+from nsa.benchmark import DEFAULT_TAG, benchmark_files, load_benchmark
 from nsa.cli import OneLineParser, UsageError, add_benchmark_options, configure
-from nsa.errors import BenchmarkError
-from nsa.manifest import Manifest
-from nsa.spec import DEFAULT_TAG, benchmark_files, load_benchmark
+from nsa.core.errors import BenchmarkError
+from nsa.run import results, scale
+from nsa.run.backends import Backend
+from nsa.run.manifest import Manifest
 from nsa.systems import get_system
 
 # Exit codes: 2 bad input (before anything runs), 3 rendering failed after the sweep, 4 a
@@ -195,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.resume is not None:  # the sweep in DIR, as its first command made it
             argv, args = resumed(args)
-        system, bench, spec = configure(args)
+        system, benchmark, benchmark_file = configure(args)
         if not args.grid:
             raise UsageError(
                 "nothing to do: pass --grid to sweep the benchmark's grid "
@@ -210,14 +211,14 @@ def main(argv: list[str] | None = None) -> int:
         if not (math.isfinite(args.record_mb) and args.record_mb > 0):
             raise UsageError(f"--record-mb must be positive and finite, got {args.record_mb}")
         check_scale_options(args)
-        out = args.resume or args.out or Path("runs") / system.name / bench.name
+        out = args.resume or args.out or Path("runs") / system.name / benchmark.name
         results.check_writable(out)
         backend = Backend(args.backend, args.workers, args.scheduler)
         start = time.perf_counter()
         try:
             outcome = scale.run(
                 system,
-                bench,
+                benchmark,
                 out,
                 backend,
                 chunk_size=args.chunk_size,
@@ -227,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
                 record_mb=args.record_mb,
                 progress=not args.quiet,
                 command=results.command_line(argv),
-                benchmark_file=spec,
+                benchmark_file=benchmark_file,
                 marginal=args.marginal,
             )
         finally:

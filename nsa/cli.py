@@ -4,15 +4,16 @@ that pick and override a benchmark, and reading them into a system and a benchma
 from __future__ import annotations
 
 import argparse
+import sys
 import tomllib
 from pathlib import Path
 
+from nsa.benchmark import Benchmark, benchmark_path, load_benchmark
+from nsa.benchmark.grid import Axis
+from nsa.benchmark.sensing import Sensing
 from nsa.control import controller_class
-from nsa.errors import ControllerError, UsageError
-from nsa.grid import Axis
-from nsa.sensing import Sensing
-from nsa.spec import Benchmark, benchmark_path, load_benchmark
-from nsa.sweep import check_memory
+from nsa.core.errors import ControllerError, UsageError
+from nsa.run.sweep import check_memory
 from nsa.systems import System, get_system, system_names
 
 
@@ -44,11 +45,11 @@ def add_benchmark_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("system", nargs="?", help=f"one of: {', '.join(system_names())}")
     p.add_argument(
         "--benchmark",
-        metavar="NAME",
+        metavar="NAME|FILE",
         help="which of the system's benchmarks (default: the one tagged default; "
-        "--list shows them)",
+        "--list shows them), or a benchmark file (.toml) of your own",
     )
-    p.add_argument("--spec", type=Path, help="a benchmark file of your own, instead")
+    p.add_argument("--spec", type=Path, help=argparse.SUPPRESS)  # the old --benchmark FILE
     p.add_argument(
         "--model",
         type=Path,
@@ -154,14 +155,19 @@ def configure(args: argparse.Namespace) -> tuple[System, Benchmark, Path]:
     if args.system is None:
         raise UsageError(f"which system? one of: {', '.join(system_names())}")
     cls = get_system(args.system)
-    if args.spec is not None and args.benchmark is not None:
-        raise UsageError("give --benchmark NAME or --spec FILE, not both")
-    spec = args.spec or benchmark_path(cls, args.benchmark)
-    bench = load_benchmark(spec)
-    if bench.system != cls.name:
-        raise UsageError(f"{spec} is a benchmark of {bench.system!r}, not {cls.name!r}")
-    system = bench.make_system(cls, args.model)
-    bench = bench.with_overrides(
+    if args.spec is not None:
+        if args.benchmark is not None:
+            raise UsageError("give --benchmark FILE alone (--spec FILE is its old name)")
+        print("nsa: --spec FILE is deprecated; give --benchmark FILE", file=sys.stderr)
+        args.benchmark = str(args.spec)
+    benchmark_file = benchmark_path(cls, args.benchmark)
+    benchmark = load_benchmark(benchmark_file)
+    if benchmark.system != cls.name:
+        raise UsageError(
+            f"{benchmark_file} is a benchmark of {benchmark.system!r}, not {cls.name!r}"
+        )
+    system = benchmark.make_system(cls, args.model)
+    benchmark = benchmark.with_overrides(
         controllers=args.controllers.split(",") if args.controllers else None,
         size=args.size,
         axes=assignments(args.axis, "--axis", Axis.parse),
@@ -169,10 +175,10 @@ def configure(args: argparse.Namespace) -> tuple[System, Benchmark, Path]:
         seed=args.seed,
         horizon=args.horizon,
         tolerance=assignments(args.tol, "--tol", number),
-        sensing=sensing_overrides(args, bench.sensing),
+        sensing=sensing_overrides(args, benchmark.sensing),
         extra_controllers=plugin_controllers(args),
     )
-    points = bench.grid.size(bench.grid_names(system))  # before a grid too big is built
-    check_memory(points, len(bench.controllers), getattr(args, "record_mb", 64.0))
-    bench.check(system)
-    return system, bench, spec
+    points = benchmark.grid.size(benchmark.grid_names(system))  # before a grid too big is built
+    check_memory(points, len(benchmark.controllers), getattr(args, "record_mb", 64.0))
+    benchmark.check(system)
+    return system, benchmark, benchmark_file

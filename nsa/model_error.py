@@ -18,10 +18,10 @@ import sys
 
 import numpy as np
 
+from nsa.benchmark import benchmark_path, load_benchmark
 from nsa.control.mpc import input_scale, into_limits
-from nsa.errors import BenchmarkError
-from nsa.rollout import rollout
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.core.errors import BenchmarkError
+from nsa.run.rollout import rollout
 from nsa.systems import get_system, system_names
 
 EULER_STEP = 0.002  # s: the prediction's integration step, far below a plan's knots
@@ -50,7 +50,7 @@ class HeldInput:
         return self.u
 
 
-def prediction_error(system, bench, x0: np.ndarray, horizon: float, seed: int = 0):
+def prediction_error(system, benchmark, x0: np.ndarray, horizon: float, seed: int = 0):
     """(error, moved), each (B, measures) in the measures' units: the model's prediction
     at `horizon` from the starts x0 against the physics, and the physics' own motion; NaN
     where the physics stopped the run before the horizon.
@@ -61,8 +61,8 @@ def prediction_error(system, bench, x0: np.ndarray, horizon: float, seed: int = 
     rng = np.random.default_rng(seed)
     direction = rng.normal(size=(len(x0), len(system.input_names)))
     held = HeldInput(direction / np.linalg.norm(direction, axis=1, keepdims=True))
-    target = bench.target_state(system)
-    run = rollout(system, held, x0, target, horizon, bench.tolerances(system), progress=False)
+    target = benchmark.target_state(system)
+    run = rollout(system, held, x0, target, horizon, benchmark.tolerances(system), progress=False)
     simulated = system.to_internal(run.records["final_state"])
     model, s = held.model, held.start
     for _ in range(round(horizon / EULER_STEP)):
@@ -89,14 +89,14 @@ def main(argv=None) -> int:
     try:
         for name in args.systems:
             cls = get_system(name)
-            bench = load_benchmark(benchmark_path(cls, args.benchmark))
-            system = bench.make_system(cls)
+            benchmark = load_benchmark(benchmark_path(cls, args.benchmark))
+            system = benchmark.make_system(cls)
             if not system.predicts:
                 print(f"{name}: no planning model (System.prediction)")
                 continue
-            starts = bench.initial_states(system)
+            starts = benchmark.initial_states(system)
             x0 = starts[np.unique(np.linspace(0, len(starts) - 1, args.starts).astype(int))]
-            error, moved = prediction_error(system, bench, x0, args.horizon)
+            error, moved = prediction_error(system, benchmark, x0, args.horizon)
             cells = ", ".join(
                 f"{m.name} error p50/max {np.nanmedian(error[:, j]):.3g}/"
                 f"{np.nanmax(error[:, j]):.3g} {m.unit} of {np.nanmedian(moved[:, j]):.3g} moved"

@@ -1,6 +1,6 @@
 """`python -m nsa.reachability SYSTEM BENCHMARK`: which starts of a benchmark any input path
 can bring to its target, under the benchmark's own rule: the reachability ceiling that every
-controller's convergence is read against (nsa.ceiling).
+controller's convergence is read against (nsa.benchmark.ceiling).
 
 For every start, an open-loop planner with full knowledge searches paths of the steering
 joints' angles on the momentum twin (nsa.systems.momentum_twin: the servos' speed ranges,
@@ -33,12 +33,12 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-from nsa import ceiling as ceilings
-from nsa import provenance
-from nsa.errors import BenchmarkError
-from nsa.results import command_line, write_atomic
-from nsa.rollout import rollout
-from nsa.spec import Benchmark, benchmark_path, load_benchmark
+from nsa.benchmark import Benchmark, benchmark_path, load_benchmark
+from nsa.benchmark import ceiling as ceilings
+from nsa.core import provenance
+from nsa.core.errors import BenchmarkError
+from nsa.run.results import command_line, write_atomic
+from nsa.run.rollout import rollout
 from nsa.systems import get_system, so3
 from nsa.systems.momentum_twin import MomentumTwin, placed, start_momentum, start_quat
 
@@ -177,12 +177,12 @@ class PathFollower:
         return self.us[:, i] + (path - self.q) / FOLLOW_TIME
 
 
-def plan_steps(system, bench: Benchmark, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def plan_steps(system, benchmark: Benchmark, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each start's plan length in twin steps, and whether it ends in a landing: to the
     horizon, or to its touchdown where that comes first (a scored benchmark), when the
     COM, in free fall from the start, is as high above the floor as it is standing level
     on its foot."""
-    horizon = np.full(len(x0), bench.horizon)
+    horizon = np.full(len(x0), benchmark.horizon)
     level = np.array(x0)
     level[:, : system.n] = 0.0
     level[:, system.n + system.setup_names.index("height")] = 0.0
@@ -200,17 +200,21 @@ def com_height(system, x0: np.ndarray) -> np.ndarray:
     return np.array(placed(system, x0).subtree_com[:, system.attitude.layout.root, 2])
 
 
-def plan(system, bench: Benchmark, budget: Budget, seed: int = 0, progress: bool = True) -> dict:
-    """The ceiling of `bench` on `system`: per start the twin's angle (rad) and whether the
+def plan(
+    system, benchmark: Benchmark, budget: Budget, seed: int = 0, progress: bool = True
+) -> dict:
+    """The ceiling of `benchmark` on `system`: per start the twin's angle (rad) and whether the
     replayed path converges by the benchmark's rule."""
-    x0 = bench.initial_states(system)
-    target = so3.rotvec_to_quat(bench.target_state(system)[None, :3])[0]
-    tolerance = float(np.deg2rad(bench.tolerance["orientation"]))
-    steps, landing = plan_steps(system, bench, x0)
+    x0 = benchmark.initial_states(system)
+    target = so3.rotvec_to_quat(benchmark.target_state(system)[None, :3])[0]
+    tolerance = float(np.deg2rad(benchmark.tolerance["orientation"]))
+    steps, landing = plan_steps(system, benchmark, x0)
     twin = MomentumTwin.of(system, x0[0])
     setup = system.setup(x0)
     if not np.allclose(setup[:, 2], setup[0, 2]):  # the tables hold the leg as at start 0
-        raise BenchmarkError(f"{bench.name}: the planner needs one leg compression for all starts")
+        raise BenchmarkError(
+            f"{benchmark.name}: the planner needs one leg compression for all starts"
+        )
     quat, q = start_quat(x0), setup[:, :2].copy()
     momentum = start_momentum(system, x0)
     rng = np.random.default_rng(seed)
@@ -223,14 +227,14 @@ def plan(system, bench: Benchmark, budget: Budget, seed: int = 0, progress: bool
         system,
         follower,
         x0,
-        bench.target_state(system),
-        bench.horizon,
-        bench.tolerances(system),
-        sensing=bench.sensing,
+        benchmark.target_state(system),
+        benchmark.horizon,
+        benchmark.tolerances(system),
+        sensing=benchmark.sensing,
         progress=progress,
         desc="replay on MuJoCo",
         observer=follower.observe,
-        model_values=bench.model_values(system),
+        model_values=benchmark.model_values(system),
     )
     return {"twin_angle": cost, "reached": replayed.records["converged"]}
 
@@ -246,18 +250,18 @@ def study_budgets(budget: Budget) -> list[Budget]:
 
 
 def ceiling_file(
-    system, bench: Benchmark, budget: Budget, seed: int, study: bool, progress: bool, argv
+    system, benchmark: Benchmark, budget: Budget, seed: int, study: bool, progress: bool, argv
 ) -> dict:
-    """The ceiling's data (nsa.ceiling): the starts reached by any run, the committed
+    """The ceiling's data (nsa.benchmark.ceiling): the starts reached by any run, the committed
     budget's and, with `study`, those of study_budgets, each count given with the union's."""
     provenance.git_commit()  # the code that plans: read before it runs
-    reached = np.zeros(len(bench.initial_states(system)), dtype=bool)
+    reached = np.zeros(len(benchmark.initial_states(system)), dtype=bool)
     angle = np.full(len(reached), np.inf)
     counts = []
     for run in study_budgets(budget) if study else [budget]:
         if progress:
             print(f"planning with {run}", file=sys.stderr)
-        found = plan(system, bench, run, seed, progress)
+        found = plan(system, benchmark, run, seed, progress)
         reached |= found["reached"]
         angle = np.minimum(angle, found["twin_angle"])
         counts.append(
@@ -269,8 +273,8 @@ def ceiling_file(
         )
     return {
         "system": system.name,
-        "benchmark": bench.name,
-        "task_sha256": ceilings.task_sha256(system, bench),
+        "benchmark": benchmark.name,
+        "task_sha256": ceilings.task_sha256(system, benchmark),
         "planner": {
             "method": "multiple shooting (Levenberg-Marquardt) over joint-angle vertices "
             "on the momentum twin, replayed on MuJoCo",
@@ -284,7 +288,7 @@ def ceiling_file(
         "converged_fraction": float(reached.mean()),
         "study": counts,
         "components": list(system.initial_names),
-        "starts": system.to_display(bench.initial_states(system)).tolist(),
+        "starts": system.to_display(benchmark.initial_states(system)).tolist(),
         "reached": reached.tolist(),
         "twin_angle_deg": np.round(np.rad2deg(angle), 4).tolist(),
         "provenance": {
@@ -314,11 +318,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cls = get_system(args.system)
         path = benchmark_path(cls, args.benchmark)
-        bench = load_benchmark(path)
-        if bench.ceiling is None:
+        benchmark = load_benchmark(path)
+        if benchmark.ceiling is None:
             raise BenchmarkError(f"{path.name} names no ceiling file (ceiling = ...)")
-        system = bench.make_system(cls)
-        bench.check(system)
+        system = benchmark.make_system(cls)
+        benchmark.check(system)
         if getattr(system, "attitude", None) is None or len(system.attitude.dofs) != 2:
             raise BenchmarkError(
                 f"{system.name}: the planner plans for a free-floating robot steered by two "
@@ -327,11 +331,11 @@ def main(argv: list[str] | None = None) -> int:
         budget = Budget(**{a: getattr(args, a) for a in AXES})
         if min(asdict(budget).values()) < 1:
             raise BenchmarkError(f"every budget axis must be at least 1, got {budget}")
-        data = ceiling_file(system, bench, budget, args.seed, args.study, not args.quiet, argv)
+        data = ceiling_file(system, benchmark, budget, args.seed, args.study, not args.quiet, argv)
     except BenchmarkError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    out = path.parent / bench.ceiling
+    out = path.parent / benchmark.ceiling
     write_atomic(out, json.dumps(data, indent=1) + "\n")
     for row in data["study"]:
         b = row["budget"]
@@ -339,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
             f"  knots {b['knots']}, iterations {b['iterations']}, restarts {b['restarts']}: "
             f"{row['converged']}/{data['n']} (all runs so far: {row['union']})"
         )
-    print(f"{bench.name}: the ceiling is {data['converged']}/{data['n']} starts; written {out}")
+    print(f"{benchmark.name}: the ceiling is {data['converged']}/{data['n']} starts; written {out}")
     return 0
 
 

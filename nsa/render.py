@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa import video
+from nsa.benchmark import benchmark_from_dict
 from nsa.cli import OneLineParser, UsageError, add_benchmark_options, configure
-from nsa.errors import BenchmarkError
-from nsa.results import check_writable, read_points, read_summary
-from nsa.spec import benchmark_from_dict
+from nsa.core.errors import BenchmarkError
+from nsa.outputs import video
+from nsa.run.results import check_writable, read_points, read_summary
 from nsa.systems import System, get_system, system_ref
 
 
@@ -99,14 +99,16 @@ def main(argv: list[str] | None = None) -> int:
         args = parser().parse_args(argv)
         if args.controllers is None and not args.side_by_side:
             raise UsageError("choose a controller with --controller NAME")
-        system, bench, _ = configure(args)
-        names = list(bench.controllers)
+        system, benchmark, _ = configure(args)
+        names = list(benchmark.controllers)
         _check(args, system, names)
         x0 = (
-            parse_state(args.x0, system) if args.x0 is not None else bench.initial_states(system)[0]
+            parse_state(args.x0, system)
+            if args.x0 is not None
+            else benchmark.initial_states(system)[0]
         )
         out = args.out or (
-            Path("runs") / system.name / bench.name / "videos" / f"{'_'.join(names)}.mp4"
+            Path("runs") / system.name / benchmark.name / "videos" / f"{'_'.join(names)}.mp4"
         )
         if out.suffix != ".mp4":
             raise UsageError(f"--out must be an .mp4 file, got {out}")
@@ -119,21 +121,21 @@ def main(argv: list[str] | None = None) -> int:
     except video.GLError as err:
         print(f"nsa.render: error: {err}", file=sys.stderr)
         return 3
-    target, tolerance = bench.target_state(system), bench.tolerances(system)
+    target, tolerance = benchmark.target_state(system), benchmark.tolerances(system)
     recordings = [
         video.record(
             system,
             c,
             x0,
             target,
-            bench.horizon,
+            benchmark.horizon,
             tolerance,
             args.fps,
-            bench.sensing,
+            benchmark.sensing,
             label,
-            bench.limiting(label),
+            benchmark.limiting(label),
         )
-        for label, c in bench.build_controllers().items()
+        for label, c in benchmark.build_controllers().items()
     ]
     count = video.write(
         out,
@@ -205,10 +207,10 @@ def render_sweep(
     cls = get_system(system_name)
     if summary["system_ref"] != system_ref(cls):
         raise ValueError(f"{out_dir} holds results of {summary['system']!r}, not {cls.name!r}")
-    bench = benchmark_from_dict(summary["benchmark"], str(out_dir / "summary.json"))
-    system = bench.make_system(cls)
-    target, tolerance = bench.target_state(system), bench.tolerances(system)
-    controllers = bench.build_controllers()
+    benchmark = benchmark_from_dict(summary["benchmark"], str(out_dir / "summary.json"))
+    system = benchmark.make_system(cls)
+    target, tolerance = benchmark.target_state(system), benchmark.tolerances(system)
+    controllers = benchmark.build_controllers()
     renderer = video.open_renderer(system.model, width, height)
     paths = []
     index = [
@@ -224,12 +226,12 @@ def render_sweep(
                 controllers[c],
                 x0,
                 target,
-                bench.horizon,
+                benchmark.horizon,
                 tolerance,
                 fps,
-                bench.sensing,
+                benchmark.sensing,
                 c,
-                bench.limiting(c),
+                benchmark.limiting(c),
             )
             for c in order
         ]

@@ -3,7 +3,7 @@
 report.md has a header (date, git commit, CPU, package versions, the hashes of the MJCF and
 of the benchmark file), the per-controller table and the trajectory figures, which are drawn
 anew from points.json and trajectories.npz. `--by NAME` groups the results by a swept name
-instead (nsa.groups): the convergence rate per value, and convergence_by_NAME.png.
+instead (nsa.outputs.groups): the convergence rate per value, and convergence_by_NAME.png.
 """
 
 from __future__ import annotations
@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa import groups, plots, results
-from nsa.errors import BenchmarkError
+from nsa.core.errors import BenchmarkError
+from nsa.outputs import groups, plots
+from nsa.run import results
 from nsa.systems import get_system
 
 
@@ -34,11 +35,11 @@ def table(summary: dict) -> str:
         head.append("t reach 2 Delta p50 [s]")  # or the tolerance (metrics)
     head += ["effort median [J]", "saturated steps"]
     checked = any(s.get("marginal") is not None for s in summary["controllers"].values())
-    if checked:  # whether each outcome survives its start moved by 1e-9 (nsa.marginal)
+    if checked:  # whether each outcome survives its start moved by 1e-9 (nsa.run.marginal)
         head.append("robust / marginal")
     ceiling = summary.get("ceiling")
     ceiling = ceiling if ceiling and ceiling.get("current") else None  # stale, or missing
-    if ceiling:  # the share of the starts that any path reaches (nsa.ceiling)
+    if ceiling:  # the share of the starts that any path reaches (nsa.benchmark.ceiling)
         head.insert(2, "of ceiling")
     rows = []
     for name, s in summary["controllers"].items():
@@ -176,7 +177,7 @@ def header(summary: dict) -> list[str]:
     ]
 
 
-def render(summary: dict) -> str:
+def markdown(summary: dict) -> str:
     """report.md, from summary.json alone."""
     b = summary["benchmark"]
     n = next(iter(summary["controllers"].values()))["n"]
@@ -296,7 +297,7 @@ def write(out: Path) -> Path:
     summary = results.read_summary(out)
     write_figures(out, summary)
     path = Path(out) / "report.md"
-    results.write_atomic(path, render(summary))
+    results.write_atomic(path, markdown(summary))
     return path
 
 

@@ -41,14 +41,14 @@ from dm_control.rl import control
 from dm_control.utils import rewards
 from dm_env import specs
 
-from nsa.actuators import actuator_ranges
+from nsa.benchmark import Benchmark, benchmark_files, benchmark_path, load_benchmark
+from nsa.benchmark.grid import Axis
 from nsa.control.base import InputLimits
-from nsa.gl import import_mujoco
-from nsa.grid import Axis
-from nsa.limits import limit_command
-from nsa.linalg import bmv
-from nsa.spec import Benchmark, benchmark_files, benchmark_path, load_benchmark
+from nsa.control.limits import limit_command
+from nsa.core.gl import import_mujoco
+from nsa.core.linalg import bmv
 from nsa.systems import OneData, System, get_system, system_names
+from nsa.systems.actuators import actuator_ranges
 
 mujoco = import_mujoco()  # through the guard, as everywhere in the package
 
@@ -104,10 +104,10 @@ class SingleSim(OneData):
 class Stabilize(control.Task):
     """Bring the system to the benchmark's target and hold it there."""
 
-    def __init__(self, system: System, bench: Benchmark, initial=None, random=None):
-        self.system, self.bench = system, bench
-        self.target = bench.target_state(system)
-        self.tolerance = bench.tolerances(system)
+    def __init__(self, system: System, benchmark: Benchmark, initial=None, random=None):
+        self.system, self.bench = system, benchmark
+        self.target = benchmark.target_state(system)
+        self.tolerance = benchmark.tolerances(system)
         self.initial = None if initial is None else system.to_internal(initial)
         self.random = (
             random if isinstance(random, np.random.RandomState) else np.random.RandomState(random)
@@ -218,10 +218,14 @@ class Stabilize(control.Task):
 
     def limits(self, observation) -> InputLimits:
         """The observation's input limits as a controller takes them (one point)."""
-        o = {k: np.asarray(v)[None] for k, v in observation.items()}
-        ranges = o["control_range"]
+        one = {k: np.asarray(v)[None] for k, v in observation.items()}  # a batch of one
+        ranges = one["control_range"]
         return InputLimits(
-            o["input_map"], o["input_offset"], ranges[..., 0], ranges[..., 1], o["range_gradient"]
+            one["input_map"],
+            one["input_offset"],
+            ranges[..., 0],
+            ranges[..., 1],
+            one["range_gradient"],
         )
 
     def controls(self, observation, u: np.ndarray, limiting: str = "scale") -> np.ndarray:
@@ -254,16 +258,16 @@ def load(
     """The dm_env environment of `system_name`'s `task` (see the module docstring).
     task_kwargs: `initial` (a start in file units) and `random` (a seed or RandomState)."""
     cls = get_system(system_name)
-    bench = load_benchmark(benchmark_path(cls, None if task == DEFAULT_TASK else task))
-    system = bench.make_system(cls, model)
-    bench.check(system)
+    benchmark = load_benchmark(benchmark_path(cls, None if task == DEFAULT_TASK else task))
+    system = benchmark.make_system(cls, model)
+    benchmark.check(system)
     physics = Physics.from_model(wrapper.MjModel(system.model))
     env_kwargs = {
-        "time_limit": bench.horizon,
+        "time_limit": benchmark.horizon,
         "legacy_step": False,
-        "n_sub_steps": bench.sensing.hold_steps(system.dt),
+        "n_sub_steps": benchmark.sensing.hold_steps(system.dt),
         **(environment_kwargs or {}),
     }
     return control.Environment(
-        physics, Stabilize(system, bench, **(task_kwargs or {})), **env_kwargs
+        physics, Stabilize(system, benchmark, **(task_kwargs or {})), **env_kwargs
     )

@@ -2,8 +2,8 @@
 
     python scripts/design_study.py [--size 9] [--out results/unicycle]
 
-Each variant runs on the kinematic unicycle (nsa.kinematic) and under MuJoCo physics
-(nsa.rollout) from the same grid (the benchmark's, at --size points per axis), with the
+Each variant runs on the kinematic unicycle (nsa.run.kinematic) and under MuJoCo physics
+(nsa.run.rollout) from the same grid (the benchmark's, at --size points per axis), with the
 benchmark's horizon and tolerances. Writes design_study.json and design_study.md.
 """
 
@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from nsa.benchmark import default_benchmark
 from nsa.control import NSA
 from nsa.control.nsa import avoidance_term
-from nsa.kinematic import converged, simulate
-from nsa.linalg import bmv, left_pinv, null_direction
-from nsa.metrics import summarize
-from nsa.rollout import rollout
-from nsa.spec import default_benchmark
+from nsa.core.linalg import bmv, left_pinv, null_direction
+from nsa.run.kinematic import converged, simulate
+from nsa.run.metrics import summarize
+from nsa.run.rollout import rollout
 from nsa.systems import Unicycle, get_system
 
 
@@ -101,19 +101,26 @@ def main() -> None:
     args = p.parse_args()
 
     system = Unicycle()
-    bench = default_benchmark(get_system("unicycle")).with_overrides(size=args.size)
-    x0, target = bench.initial_states(system), bench.target_state(system)
-    tol = bench.tolerances(system)
-    base = bench.build_controllers()["nsa"]
+    benchmark = default_benchmark(get_system("unicycle")).with_overrides(size=args.size)
+    x0, target = benchmark.initial_states(system), benchmark.target_state(system)
+    tol = benchmark.tolerances(system)
+    base = benchmark.build_controllers()["nsa"]
     rows = []
     for label, controller in variants(base).items():
         kinematic = converged(
-            system, target, simulate(system, controller.command, x0, target, bench.horizon), tol
+            system, target, simulate(system, controller.command, x0, target, benchmark.horizon), tol
         ).mean()
-        tail = ResidualCommand(round(bench.horizon / system.dt) - round(1.0 / system.dt))
+        tail = ResidualCommand(round(benchmark.horizon / system.dt) - round(1.0 / system.dt))
         physics = summarize(
             rollout(
-                system, controller, x0, target, bench.horizon, tol, progress=False, observer=tail
+                system,
+                controller,
+                x0,
+                target,
+                benchmark.horizon,
+                tol,
+                progress=False,
+                observer=tail,
             ).records,
             [m.name for m in system.measures],
         )
@@ -130,9 +137,9 @@ def main() -> None:
 
     args.out.mkdir(parents=True, exist_ok=True)
     study = {
-        "grid": bench.grid.to_json(),
-        "horizon": bench.horizon,
-        "tolerance": bench.tolerance,
+        "grid": benchmark.grid.to_json(),
+        "horizon": benchmark.horizon,
+        "tolerance": benchmark.tolerance,
         "variants": rows,
     }
     (args.out / "design_study.json").write_text(json.dumps(study, indent=2) + "\n")

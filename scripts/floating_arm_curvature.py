@@ -20,7 +20,7 @@ import itertools
 import mujoco
 import numpy as np
 
-from nsa.linalg import OCTONION, left_pinv, null_direction
+from nsa.core.linalg import OCTONION, left_pinv, null_direction
 from nsa.systems import get_system
 from nsa.systems.base import OneData
 

@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa import plots, results
-from nsa.spec import benchmark_files
+from nsa.benchmark import benchmark_files
+from nsa.outputs import plots
+from nsa.run import results
 from nsa.systems import System, get_system, system_names
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,7 +117,7 @@ class Sweep:
     summary: dict
     points: dict
     trajectories: dict[str, np.ndarray]
-    command: str  # the bench command that made them
+    command: str  # the benchmark command that made them
     folder: str = ""  # RESULTS/SYSTEM/<folder>: the benchmark's name
 
     @property
@@ -287,11 +288,11 @@ def main(argv: list[str] | None = None) -> int:
 
     sweeps: dict[tuple[str, str], Sweep | Missing] = {}
     for name, cls in ((n, get_system(n)) for n in system_names()):
-        for bench in benchmark_files(cls):
+        for benchmark in benchmark_files(cls):
             try:
-                sweeps[name, bench] = Sweep.read(args.results / name / bench, cls)
+                sweeps[name, benchmark] = Sweep.read(args.results / name / benchmark, cls)
             except Missing as err:
-                sweeps[name, bench] = err
+                sweeps[name, benchmark] = err
 
     rows, failed = [], False
 
@@ -318,14 +319,14 @@ def main(argv: list[str] | None = None) -> int:
             continue
         print(f"{fig.name}: {path}")
         rows.append((f"[{fig.name}]({path.name})", fig.shows, made(sweep)))
-    for (name, bench), sweep in sweeps.items():
+    for (name, benchmark), sweep in sweeps.items():
         if isinstance(sweep, Sweep):
             path = convergence_figure(sweep, out)
             print(f"convergence map: {path}")
             rows.append(
                 (
-                    f"[convergence, {name}/{bench}]({path.name})",
-                    f"{name}/{bench}: the grid of initial states coloured by time to "
+                    f"[convergence, {name}/{benchmark}]({path.name})",
+                    f"{name}/{benchmark}: the grid of initial states coloured by time to "
                     "converge, per controller; red x: not converged, black triangle: "
                     "diverged",
                     made(sweep),

@@ -8,12 +8,12 @@ systems=("$@")
 if [ ${#systems[@]} -eq 0 ]; then
   mapfile -t systems < <(python -c "from nsa.systems import SYSTEMS; print('\n'.join(SYSTEMS))")
 fi
-# every reference run and CI baseline says which of its outcomes are marginal (nsa/marginal.py)
-marginal=$(python -c "from nsa.marginal import REFERENCE_DIRECTIONS as k; print(k)")
+# every reference run and CI baseline says which of its outcomes are marginal (nsa/run/marginal.py)
+marginal=$(python -c "from nsa.run.marginal import REFERENCE_DIRECTIONS as k; print(k)")
 for system in "${systems[@]}"; do
   # name, ci_size and the command that plans its reachability ceiling, or "no" (the first
   # benchmark to name each ceiling file plans it, again by the command the committed file
-  # names; the sweeps read it: nsa/ceiling.py) of each benchmark file
+  # names; the sweeps read it: nsa/benchmark/ceiling.py) of each benchmark file
   while read -r bench ci plans; do
     if [ "$plans" != "no" ]; then  # the command the committed ceiling file names
       eval "$plans"
@@ -25,9 +25,9 @@ for system in "${systems[@]}"; do
         --marginal "$marginal" --out "results/$system/$bench/ci" --quiet
     fi
   done < <(python -c "
-from nsa.spec import benchmark_files, load_benchmark
+from nsa.benchmark import benchmark_files, load_benchmark
 from nsa.systems import get_system
-from nsa import ceiling
+from nsa.benchmark import ceiling
 planned = set()
 for name, path in benchmark_files(get_system('$system')).items():
     b = load_benchmark(path)

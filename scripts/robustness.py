@@ -4,7 +4,7 @@
 
 Runs every controller of the benchmark over its grid (at --size points per swept axis) for
 each combination of control rate (500, 100, 50 Hz), delay (0, 10, 20 ms) and noise (none;
-1 mm on x and y with 0.1 deg on the heading), through `nsa.sweep.sweep`, as `nsa.bench
+1 mm on x and y with 0.1 deg on the heading), through `nsa.run.sweep.sweep`, as `nsa.bench
 --control-period --delay --noise` would. Convergence is judged on the true state. Writes
 robustness.json (every summary) and robustness.md (the table) to --out.
 """
@@ -17,10 +17,10 @@ import json
 import sys
 from pathlib import Path
 
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.benchmark.sensing import Sensing
 from nsa.report import fmt
-from nsa.sensing import Sensing
-from nsa.spec import benchmark_path, load_benchmark
-from nsa.sweep import sweep
+from nsa.run.sweep import sweep
 from nsa.systems import get_system
 
 RATES = (500.0, 100.0, 50.0)  # Hz
@@ -41,9 +41,9 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for rate, delay, noise in itertools.product(RATES, DELAYS, NOISES):
         sensing = Sensing(control_period=1.0 / rate, delay=delay, noise=noise, seed=0)
-        bench = base.with_overrides(sensing=sensing)
-        bench.check(system)
-        summary, _, _ = sweep(system, bench, benchmark_file=spec, progress=False)
+        benchmark = base.with_overrides(sensing=sensing)
+        benchmark.check(system)
+        summary, _, _ = sweep(system, benchmark, benchmark_file=spec, progress=False)
         for label, s in summary["controllers"].items():
             rows.append(
                 {

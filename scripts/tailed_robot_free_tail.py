@@ -15,7 +15,7 @@ import argparse
 from pathlib import Path
 
 from nsa import bench
-from nsa.marginal import REFERENCE_DIRECTIONS
+from nsa.run.marginal import REFERENCE_DIRECTIONS
 from nsa.systems import get_system
 
 STOPS = 'range="-90 90"'  # the tail joints' default class, both hinges

@@ -10,16 +10,16 @@ space trap, but a descent that needs more tail travel than the range has left.
 
 import numpy as np
 
-from nsa.linalg import null_direction
-from nsa.rollout import rollout
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.core.linalg import null_direction
+from nsa.run.rollout import rollout
 from nsa.systems import get_system
 
 robot = get_system("tailed_robot")()
-bench = load_benchmark(benchmark_path(robot, "flight"))
-x0 = bench.initial_states(robot)
-steps = round(bench.horizon / robot.dt)
-for label, controller in bench.build_controllers().items():
+benchmark = load_benchmark(benchmark_path(robot, "flight"))
+x0 = benchmark.initial_states(robot)
+steps = round(benchmark.horizon / robot.dt)
+for label, controller in benchmark.build_controllers().items():
     end = {}
 
     def at_end(k, batch, diverged, controller=controller, end=end):
@@ -36,9 +36,9 @@ for label, controller in bench.build_controllers().items():
         robot,
         controller,
         x0,
-        bench.target_state(robot),
-        bench.horizon,
-        bench.tolerances(robot),
+        benchmark.target_state(robot),
+        benchmark.horizon,
+        benchmark.tolerances(robot),
         nthread=1,
         progress=False,
         observer=at_end,

@@ -4,7 +4,7 @@
 
 Draws --targets targets uniformly over [-3, 3]^2 m and all headings, and for each runs the
 `full_state` benchmark's controllers from --starts random starts over the same box and all
-headings (40 s, 1 cm and 1 deg held to the end), through `nsa.sweep.sweep`. Writes
+headings (40 s, 1 cm and 1 deg held to the end), through `nsa.run.sweep.sweep`. Writes
 target_study.json and target_study.md: the convergence rate per target and controller.
 """
 
@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa.grid import Axis, Grid
-from nsa.spec import benchmark_path, load_benchmark
-from nsa.sweep import sweep
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.benchmark.grid import Axis, Grid
+from nsa.run.sweep import sweep
 from nsa.systems import get_system
 
 
@@ -50,9 +50,9 @@ def main(argv: list[str] | None = None) -> int:
             samples=args.starts,
             seed=args.seed + 1 + i,
         )
-        bench = replace(base, target=target, grid=starts)
-        bench.check(system)
-        summary, _, _ = sweep(system, bench, benchmark_file=spec, progress=False)
+        benchmark = replace(base, target=target, grid=starts)
+        benchmark.check(system)
+        summary, _, _ = sweep(system, benchmark, benchmark_file=spec, progress=False)
         for label, s in summary["controllers"].items():
             rows.append(
                 {

@@ -25,10 +25,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from nsa.grid import Axis, Grid
-from nsa.metrics import summarize
-from nsa.spec import Benchmark, benchmark_path, default_benchmark, load_benchmark
-from nsa.sweep import run_block
+from nsa.benchmark import Benchmark, benchmark_path, default_benchmark, load_benchmark
+from nsa.benchmark.grid import Axis, Grid
+from nsa.run.metrics import summarize
+from nsa.run.sweep import run_block
 from nsa.systems import get_system
 
 # Per system and controller type, gain -> values; the candidates are their product. One rule
@@ -149,12 +149,12 @@ def adoption(label: str, entry: dict, adopted: dict, default: Benchmark) -> str:
     )
 
 
-def render(report: dict, adopted: dict, default: Benchmark) -> str:
+def markdown(report: dict, adopted: dict, default: Benchmark) -> str:
     """tuning.md from a tuning.json `report` and the benchmark file's controllers
     `adopted` (label -> settings): the candidates' table, the tuning's pick of each
     controller in bold, and which picks the benchmark file adopted."""
-    system, bench = report["system"], report["benchmark"]
-    cmd = f"python scripts/tune.py --system {system} --benchmark {bench}"
+    system, benchmark = report["system"], report["benchmark"]
+    cmd = f"python scripts/tune.py --system {system} --benchmark {benchmark}"
     if report.get("starts", "random") == "random":
         cmd += f" --samples {report['samples']} --seed {report['seed']}"
         starts = (
@@ -170,12 +170,12 @@ def render(report: dict, adopted: dict, default: Benchmark) -> str:
     only = report.get("only_rerun")
     measure = next(iter(report["tolerance"]))  # Delta of the first measure
     lines = [
-        f"# Tuning: {system} / {bench}",
+        f"# Tuning: {system} / {benchmark}",
         "",
         f"`{cmd}`: every controller's candidates on {starts}, disjoint from the reported "
         f"lattice; horizon {report['horizon']} s, tolerances {report['tolerance']}. "
         f"Objective: {report['objective']}. **Bold**: the tuning's pick for each "
-        f"controller. Whether benchmarks/{system}/{bench}.toml adopted it is stated below "
+        f"controller. Whether benchmarks/{system}/{benchmark}.toml adopted it is stated below "
         "the table."
         + (
             f" Rows of {', '.join(only)} from a rerun with `--only {','.join(only)}`."
@@ -195,7 +195,7 @@ def render(report: dict, adopted: dict, default: Benchmark) -> str:
                 f"{row['converged']}/{row['n']} | {fmt(row['t50'])} | {fmt(row['t90'])} | "
                 f"{fmt(row.get('delta50'), '.3g')} |"
             )
-    lines += ["", f"Gains in benchmarks/{system}/{bench}.toml:", ""]
+    lines += ["", f"Gains in benchmarks/{system}/{benchmark}.toml:", ""]
     lines += [
         adoption(label, entry, adopted, default) for label, entry in report["controllers"].items()
     ]
@@ -230,29 +230,31 @@ def main() -> None:
     )
     args = p.parse_args()
     cls = get_system(args.system)
-    bench = load_benchmark(benchmark_path(cls, args.benchmark))
-    out = args.out / cls.name / bench.name
+    benchmark = load_benchmark(benchmark_path(cls, args.benchmark))
+    out = args.out / cls.name / benchmark.name
     if args.render:
         report = json.loads((out / "tuning.json").read_text())
-        (out / "tuning.md").write_text(render(report, bench.controllers, default_benchmark(cls)))
+        (out / "tuning.md").write_text(
+            markdown(report, benchmark.controllers, default_benchmark(cls))
+        )
         print(f"wrote {out / 'tuning.md'}")
         return
     keep = [k for k in args.keep.split(",") if k]
     if args.starts == "midpoints":
-        grid = midpoint_grid(bench.grid.components, keep)
+        grid = midpoint_grid(benchmark.grid.components, keep)
     else:
-        grid = Grid(bench.grid.components, args.samples, args.seed)
-    system = bench.make_system(cls)
+        grid = Grid(benchmark.grid.components, args.samples, args.seed)
+    system = benchmark.make_system(cls)
     measures = [m.name for m in system.measures]
     report = {
         "system": cls.name,
-        "benchmark": bench.name,
+        "benchmark": benchmark.name,
         "starts": args.starts,
         "samples": args.samples if args.starts == "random" else None,
         "seed": args.seed if args.starts == "random" else None,
         "keep": keep,
-        "horizon": bench.horizon,
-        "tolerance": bench.tolerance,
+        "horizon": benchmark.horizon,
+        "tolerance": benchmark.tolerance,
         "objective": "max converged starts; within one start of the best, min median "
         "time to converge, then min median Delta (where no start can converge, as in a "
         "current across the heading, Delta alone decides)",
@@ -262,14 +264,14 @@ def main() -> None:
     if only:
         report["controllers"] = json.loads((out / "tuning.json").read_text())["controllers"]
         report["only_rerun"] = only
-    for label, settings in bench.controllers.items():
+    for label, settings in benchmark.controllers.items():
         if only and label not in only:
             continue
         kind = settings.get("type", label)
         rows = []
         for i, gains in enumerate(candidates(cls.name, kind, settings)):
             t0 = time.perf_counter()
-            b = replace(bench, grid=grid, controllers={label: gains})
+            b = replace(benchmark, grid=grid, controllers={label: gains})
             r = run_block(cls.name, b.to_json(), label, threads=args.threads)
             s = summarize(r.records, measures)
             rows.append(
@@ -299,7 +301,7 @@ def main() -> None:
     report["n_starts"] = len(grid.points(system.initial_names))
     out.mkdir(parents=True, exist_ok=True)
     (out / "tuning.json").write_text(json.dumps(report, indent=2) + "\n")
-    (out / "tuning.md").write_text(render(report, bench.controllers, default_benchmark(cls)))
+    (out / "tuning.md").write_text(markdown(report, benchmark.controllers, default_benchmark(cls)))
     print(f"wrote {out / 'tuning.json'} and {out / 'tuning.md'}")
 
 

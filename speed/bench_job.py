@@ -10,7 +10,7 @@ tree, on each --threads T:
   whole     the process `python -m nsa.bench SYSTEM --grid [--horizon H] --threads T`,
             what a user runs: wall and CPU time (user and system, its threads summed: less
             moved by other load on a shared machine than the wall time)
-  rollout   `nsa.rollout.rollout()` in-process of every controller of the benchmark, as
+  rollout   `nsa.run.rollout.rollout()` in-process of every controller of the benchmark, as
             the job runs it (the same starts, target, sensing, limiting, model values,
             threads, lanes); summed over the controllers
   replay    each closed loop's Batch set up again (one Batch on T threads, where the

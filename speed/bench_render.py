@@ -16,8 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from nsa import video
-from nsa.spec import default_benchmark
+from nsa.benchmark import default_benchmark
+from nsa.outputs import video
 from nsa.systems import get_system
 
 
@@ -29,16 +29,16 @@ def main() -> int:
     args = p.parse_args()
 
     system = get_system("unicycle")()
-    bench = default_benchmark(get_system("unicycle"))
-    target, fps = bench.target_state(system), 30.0
+    benchmark = default_benchmark(get_system("unicycle"))
+    target, fps = benchmark.target_state(system), 30.0
     start = time.perf_counter()
     rec = video.record(
         system,
-        bench.build_controllers()["nsa"],
-        bench.initial_states(system)[0],
+        benchmark.build_controllers()["nsa"],
+        benchmark.initial_states(system)[0],
         target,
         (args.frames - 1) / fps,
-        bench.tolerances(system),
+        benchmark.tolerances(system),
         fps,
     )
     t_record = time.perf_counter() - start
@@ -49,7 +49,7 @@ def main() -> int:
     t_draw = time.perf_counter() - start
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        video.write(Path(tmp) / "bench.mp4", frames, fps)
+        video.write(Path(tmp) / "benchmark.mp4", frames, fps)
         t_encode = time.perf_counter() - start
     renderer.close()
 

@@ -5,15 +5,15 @@
 
 Every variant simulates the same starts (the benchmark's grid, or --points uniform random
 starts in its box) for the same number of steps K = horizon / timestep:
-  bare Batch     one mujoco.batch.Batch set up as nsa.rollout does it, the controls fixed
+  bare Batch     one mujoco.batch.Batch set up as nsa.run.rollout does it, the controls fixed
                  (the robot moves, so contacts do work), `batch.step(nstep=K)`: no Python
                  between steps; on 1 thread and on all threads
   Batch per step the same, with one `batch.step(stage=...)` call per step, each with the
                  system's observe stage after it: the closed loop's calls without its
                  Python work, its floor; on 1 thread and on all threads
-  closed loop    `nsa.rollout.rollout` with --controller (NSA), the whole call, and with
+  closed loop    `nsa.run.rollout.rollout` with --controller (NSA), the whole call, and with
                  --compare (e.g. nsa_qp) in the same rounds; on 1 thread and on all
-                 (as nsa.lanes.default_lanes picks, and both ways: in one Batch with
+                 (as nsa.run.lanes.default_lanes picks, and both ways: in one Batch with
                  lanes = 1, and in one lane per thread); and
                  on 1 thread in one Batch its time inside Batch.step alone (StepTimer):
                  its physics under its own commands, told from its Python
@@ -45,10 +45,10 @@ import mujoco.batch
 import numpy as np
 from timing import spread
 
-from nsa.lanes import default_lanes
-from nsa.limits import limit_controls
-from nsa.rollout import rollout
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.control.limits import limit_controls
+from nsa.run.lanes import default_lanes
+from nsa.run.rollout import rollout
 from nsa.suite import SingleSim
 from nsa.systems import OneData, get_system
 
@@ -110,12 +110,12 @@ def bare_mj_step(system, x0, steps):
     return run, lambda: np.stack([d.qpos.copy() for d in datas])
 
 
-def closed_loop(system, bench, label, x0, horizon, nthread, lanes=None):
+def closed_loop(system, benchmark, label, x0, horizon, nthread, lanes=None):
     """One run of controller `label`: the whole `rollout` call, Batch construction and
     records included, with the benchmark's sensing and limiting; `lanes` as rollout's
     (None: its default, one lane per thread on big batches)."""
-    target, tolerance = bench.target_state(system), bench.tolerances(system)
-    controller = bench.build_controllers()[label]
+    target, tolerance = benchmark.target_state(system), benchmark.tolerances(system)
+    controller = benchmark.build_controllers()[label]
 
     def run() -> float:
         start = time.perf_counter()
@@ -126,8 +126,8 @@ def closed_loop(system, bench, label, x0, horizon, nthread, lanes=None):
             target,
             horizon,
             tolerance,
-            sensing=bench.sensing,
-            limiting=bench.limiting(label),
+            sensing=benchmark.sensing,
+            limiting=benchmark.limiting(label),
             nthread=nthread,
             lanes=lanes,
             progress=False,
@@ -161,11 +161,11 @@ class StepTimer:
             StepTimer.seconds += time.perf_counter() - start
 
 
-def closed_loop_physics(system, bench, label, x0, horizon):
+def closed_loop_physics(system, benchmark, label, x0, horizon):
     """One run of the closed loop on 1 thread in one Batch, returning only the time spent
     inside Batch.step: its physics under its own commands (which may cost more or less
     than bare stepping's fixed controls: contacts, solver iterations)."""
-    run = closed_loop(system, bench, label, x0, horizon, 1, lanes=1)
+    run = closed_loop(system, benchmark, label, x0, horizon, 1, lanes=1)
 
     def physics() -> float:
         StepTimer.seconds = 0.0
@@ -179,10 +179,10 @@ def closed_loop_physics(system, bench, label, x0, horizon):
     return physics
 
 
-def naive_loop(system, bench, controller, x0, steps):
+def naive_loop(system, benchmark, controller, x0, steps):
     """The loop batching replaces: per simulation, per step, observe, command, step."""
     m = system.model
-    target = bench.target_state(system)
+    target = benchmark.target_state(system)
     ctrlrange = np.where(m.actuator_ctrllimited[:, None], m.actuator_ctrlrange, [-np.inf, np.inf])
     datas = [mujoco.MjData(m) for _ in x0]
 
@@ -206,16 +206,16 @@ def naive_loop(system, bench, controller, x0, steps):
 
 PEAK_MEMORY = """
 import resource, sys
-from nsa.spec import benchmark_path, load_benchmark
-from nsa.sweep import sweep
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.run.sweep import sweep
 from nsa.systems import get_system
 name, bench_name, label = sys.argv[1], sys.argv[2], sys.argv[3]
 points, horizon = int(sys.argv[4]), float(sys.argv[5])
 cls = get_system(name)
-bench = load_benchmark(benchmark_path(cls, bench_name)).with_overrides(
+benchmark = load_benchmark(benchmark_path(cls, bench_name)).with_overrides(
     samples=points, horizon=horizon, controllers=[label])
-system = bench.make_system(cls)
-summary, _, _ = sweep(system, bench, progress=False)
+system = benchmark.make_system(cls)
+summary, _, _ = sweep(system, benchmark, progress=False)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 """
 
@@ -273,14 +273,14 @@ def main() -> None:
     args = p.parse_args()
 
     cls = get_system(args.system)
-    bench = load_benchmark(benchmark_path(cls, args.benchmark))
+    benchmark = load_benchmark(benchmark_path(cls, args.benchmark))
     labels = [args.controller] + ([args.compare] if args.compare else [])
-    bench = bench.with_overrides(controllers=labels)
+    benchmark = benchmark.with_overrides(controllers=labels)
     if args.points is not None:
-        bench = bench.with_overrides(samples=args.points, seed=0)
-    system = bench.make_system(cls)
-    controller = bench.build_controllers()[args.controller]
-    x0 = bench.initial_states(system)
+        benchmark = benchmark.with_overrides(samples=args.points, seed=0)
+    system = benchmark.make_system(cls)
+    controller = benchmark.build_controllers()[args.controller]
+    x0 = benchmark.initial_states(system)
     n = len(x0)
     steps = max(1, round(args.horizon / system.dt))  # as rollout counts them
     naive_x0, naive_steps = x0[:NAIVE_POINTS], max(1, steps // 4)
@@ -298,38 +298,38 @@ def main() -> None:
         "batch_per_step_all": ("Batch, one step() call per step, all threads", calls_all, steps, n),
         "closed_loop_1": (
             f"closed loop ({args.controller}), 1 thread",
-            closed_loop(system, bench, args.controller, x0, args.horizon, 1),
+            closed_loop(system, benchmark, args.controller, x0, args.horizon, 1),
             steps,
             n,
         ),
         "closed_loop_all": (
             f"closed loop ({args.controller}), all threads",
-            closed_loop(system, bench, args.controller, x0, args.horizon, 0),
+            closed_loop(system, benchmark, args.controller, x0, args.horizon, 0),
             steps,
             n,
         ),
         "closed_loop_all_one_batch": (
             f"closed loop ({args.controller}), all threads, one Batch (lanes = 1)",
-            closed_loop(system, bench, args.controller, x0, args.horizon, 0, lanes=1),
+            closed_loop(system, benchmark, args.controller, x0, args.horizon, 0, lanes=1),
             steps,
             n,
         ),
         "closed_loop_all_lanes": (
             f"closed loop ({args.controller}), all threads, in lanes (one per thread)",
-            closed_loop(system, bench, args.controller, x0, args.horizon, 0, lanes=threads),
+            closed_loop(system, benchmark, args.controller, x0, args.horizon, 0, lanes=threads),
             steps,
             n,
         ),
         "closed_loop_physics_1": (
             f"closed loop ({args.controller}), 1 thread, one Batch: its time in Batch.step",
-            closed_loop_physics(system, bench, args.controller, x0, args.horizon),
+            closed_loop_physics(system, benchmark, args.controller, x0, args.horizon),
             steps,
             n,
         ),
         "mj_step_1": ("bare mj_step, 1 thread", mj_step, steps, n),
         "naive_1": (
             f"naive Python loop, 1 thread ({len(naive_x0)} starts, {naive_steps} steps)",
-            naive_loop(system, bench, controller, naive_x0, naive_steps),
+            naive_loop(system, benchmark, controller, naive_x0, naive_steps),
             naive_steps,
             len(naive_x0),
         ),
@@ -338,7 +338,7 @@ def main() -> None:
         for t, nthread in (("1", 1), ("all", 0)):
             variants[f"compare_{t}"] = (
                 f"closed loop ({args.compare}), {'1 thread' if nthread else 'all threads'}",
-                closed_loop(system, bench, args.compare, x0, args.horizon, nthread),
+                closed_loop(system, benchmark, args.compare, x0, args.horizon, nthread),
                 steps,
                 n,
             )
@@ -438,7 +438,7 @@ def main() -> None:
     times = {name: spread(v) for name, v in us.items()}
 
     print(
-        f"{args.system}/{bench.name}, {args.controller}, {n} starts, {steps} steps "
+        f"{args.system}/{benchmark.name}, {args.controller}, {n} starts, {steps} steps "
         f"({args.horizon:g} s) per run, {args.repeats} interleaved runs after a warm-up; "
         f"all threads = {threads}; the default on all threads: {chosen} lane(s)"
     )
@@ -460,7 +460,7 @@ def main() -> None:
                 "-c",
                 PEAK_MEMORY,
                 args.system,
-                bench.name,
+                benchmark.name,
                 args.controller,
                 str(args.memory_points),
                 "1.0",
@@ -474,7 +474,7 @@ def main() -> None:
     line = json.dumps(
         {
             "system": args.system,
-            "benchmark": bench.name,
+            "benchmark": benchmark.name,
             "controller": args.controller,
             "points": n,
             "steps": steps,

@@ -4,7 +4,7 @@
                                 [--chunks 4] [--repeats 3] [--memory-points 100000]
 
 Every variant runs the same sweep (--points random starts of the system's default
-benchmark, one controller, --horizon seconds) through nsa.scale.run, chunk files and all:
+benchmark, one controller, --horizon seconds) through nsa.run.scale.run, chunk files and all:
   threads_1, threads_2  here, one chunk, a Batch on 1 and on 2 threads
   workers_1, workers_2  a local process pool (spawn) of 1 and 2 workers, --chunks chunks,
                         1 simulation thread each
@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa import scale
-from nsa.backends import Backend
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.run import scale
+from nsa.run.backends import Backend
 from nsa.systems import get_system
 
 
@@ -81,11 +81,11 @@ def main() -> None:
     args = p.parse_args()
 
     cls = get_system(args.system)
-    bench = load_benchmark(benchmark_path(cls)).with_overrides(
+    benchmark = load_benchmark(benchmark_path(cls)).with_overrides(
         controllers=[args.controller], samples=args.points, horizon=args.horizon
     )
-    system = bench.make_system(cls, None)
-    steps = max(1, round(bench.horizon / system.dt))
+    system = benchmark.make_system(cls, None)
+    steps = max(1, round(benchmark.horizon / system.dt))
     work = args.points * steps  # simulated point-steps per sweep
     todo = variants(args.points, args.chunks)
     times: dict[str, list[float]] = {name: [] for name in todo}
@@ -95,7 +95,7 @@ def main() -> None:
                 start = time.perf_counter()
                 out = scale.run(
                     system,
-                    bench,
+                    benchmark,
                     Path(tmp) / name,
                     backend,
                     chunk_size=chunk,

@@ -44,8 +44,10 @@ def serve(argv: list[str]) -> None:
     import mujoco.batch
     import replay
 
-    system, bench, args = replay.job(argv)
-    tapes = {label: replay.record(system, bench, args, label) for label in bench.controllers}
+    system, benchmark, args = replay.job(argv)
+    tapes = {
+        label: replay.record(system, benchmark, args, label) for label in benchmark.controllers
+    }
     clock = {"physics": 0.0, "law": 0.0}
     step = mujoco.batch.Batch.step
 
@@ -61,7 +63,7 @@ def serve(argv: list[str]) -> None:
     # afresh, of these classes); a command that calls another's, as NSA-QP calls NSA's,
     # counts once.
     depth = [0]
-    for cls in {type(c) for c in bench.build_controllers().values()}:
+    for cls in {type(c) for c in benchmark.build_controllers().values()}:
 
         def timed_command(self, *a, _command=cls.command, **k):
             depth[0] += 1
@@ -81,11 +83,11 @@ def serve(argv: list[str]) -> None:
         answer = {}
         for label, tape in tapes.items():
             clock.update(physics=0.0, law=0.0)
-            total = replay.closed_loop(system, bench, args, label, 1)
+            total = replay.closed_loop(system, benchmark, args, label, 1)
             parts = {"rollout": total, **clock}
             parts["bookkeeping"] = total - clock["physics"] - clock["law"]
             clock["physics"] = 0.0
-            parts["replay"] = replay.replay(system, bench, tape, 1)[0]
+            parts["replay"] = replay.replay(system, benchmark, tape, 1)[0]
             answer[label] = parts
         print(json.dumps(answer), flush=True)
 
@@ -95,9 +97,9 @@ def main() -> None:
     ap.add_argument("--tree", action="append", type=Path, help="a source tree (repeatable)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", type=Path, help="write every number here")
-    ap.add_argument("bench", nargs=argparse.REMAINDER, help="-- then nsa.bench's arguments")
+    ap.add_argument("bench_args", nargs=argparse.REMAINDER, help="-- then nsa.bench's arguments")
     args = ap.parse_args()
-    argv = args.bench[1:] if args.bench[:1] == ["--"] else args.bench
+    argv = args.bench_args[1:] if args.bench_args[:1] == ["--"] else args.bench_args
     if not argv:
         ap.error("give nsa.bench's arguments after --, e.g. -- unicycle --grid --horizon 6")
     trees = args.tree or [HERE]

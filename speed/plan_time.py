@@ -33,22 +33,22 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import spread  # noqa: E402
 
+from nsa.benchmark import benchmark_files, load_benchmark  # noqa: E402
 from nsa.control import InputLimits  # noqa: E402
-from nsa.gl import import_mujoco  # noqa: E402
-from nsa.spec import benchmark_files, load_benchmark  # noqa: E402
+from nsa.core.gl import import_mujoco  # noqa: E402
 from nsa.systems import get_system, system_names  # noqa: E402
 
 mujoco = import_mujoco()
 
 
-def placed(system, bench, x0):
+def placed(system, benchmark, x0):
     """One Batch of one simulation at the start x0, its observation, limits and target."""
     batch = mujoco.batch.Batch(system.model, 1, nthread=1)
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     system.set_state(batch, x0[None])
     batch.forward()
     obs = system.observe(batch)
-    target = bench.target_state(system)
+    target = benchmark.target_state(system)
     G, c = system.actuator_map(batch)
     ranges = system.control_range(batch)
     limits = InputLimits(G, c, ranges[..., 0], ranges[..., 1], system.range_barrier(batch))
@@ -59,9 +59,9 @@ def planner_benchmark(cls):
     """The system's benchmark that runs both planners (`nsa_mpc` and `mpc` labels), the
     first by name; None if it has none."""
     for path in benchmark_files(cls).values():
-        bench = load_benchmark(path)
-        if {"nsa_mpc", "mpc"} <= set(bench.controllers):
-            return bench
+        benchmark = load_benchmark(path)
+        if {"nsa_mpc", "mpc"} <= set(benchmark.controllers):
+            return benchmark
     return None
 
 
@@ -69,18 +69,18 @@ def time_system(name: str, starts: int, repeats: int) -> dict | None:
     """The planners of the system's planner benchmark, as it runs them, timed against the
     time between their plans (its control period, or the planner's `replan`)."""
     cls = get_system(name)
-    bench = planner_benchmark(cls)
-    if bench is None:
+    benchmark = planner_benchmark(cls)
+    if benchmark is None:
         return None
-    system = bench.make_system(cls)
-    laws = bench.build_controllers()
+    system = benchmark.make_system(cls)
+    laws = benchmark.build_controllers()
     nsa = next(c for c in laws.values() if c.name == "nsa")  # the benchmark's NSA (or PSC)
     controllers = {"nsa": nsa, "nsa_mpc": laws["nsa_mpc"], "mpc": laws["mpc"]}
-    period = bench.sensing.control_period or system.dt
+    period = benchmark.sensing.control_period or system.dt
     between = {k: max(period, controllers[k].replan) for k in ("nsa_mpc", "mpc")}
     times = {label: [] for label in controllers}
-    for x0 in bench.initial_states(system)[:starts]:
-        batch, obs, limits, target = placed(system, bench, x0)
+    for x0 in benchmark.initial_states(system)[:starts]:
+        batch, obs, limits, target = placed(system, benchmark, x0)
         e = system.error(target, obs.x)
         models = {
             label: system.prediction(batch, target, period)
@@ -105,7 +105,7 @@ def time_system(name: str, starts: int, repeats: int) -> dict | None:
                 times[label].append(call(label))
     ms = {label: spread(np.array(t) * 1e3) for label, t in times.items()}
     return {
-        "benchmark": bench.name,
+        "benchmark": benchmark.name,
         "ms_between_plans": {k: v * 1e3 for k, v in between.items()},
         "ms_per_command": ms,
         "share_of_period": {k: ms[k]["median"] / (between[k] * 1e3) for k in between},

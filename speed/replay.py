@@ -36,12 +36,12 @@ import numpy as np
 
 from nsa.bench import parser
 from nsa.cli import configure
-from nsa.rollout import rollout
+from nsa.run.rollout import rollout
 
 try:
-    from nsa.lanes import default_lanes
+    from nsa.run.lanes import default_lanes
 except ImportError:  # a source tree from before lanes had their module (--tree)
-    from nsa.rollout import default_lanes
+    from nsa.run.rollout import default_lanes
 
 
 @dataclass
@@ -58,46 +58,46 @@ def job(argv: list[str]):
     """The system, the benchmark and the parsed arguments, as `python -m nsa.bench` makes
     them from `argv`; SystemExit where the job would not run its grid in one chunk."""
     args = parser().parse_args(argv)
-    system, bench, _ = configure(args)
-    n = len(bench.initial_states(system))
+    system, benchmark, _ = configure(args)
+    n = len(benchmark.initial_states(system))
     if n > args.chunk_size or args.marginal or args.resume:
         raise SystemExit(f"{argv}: the job would not run its {n} starts in one Batch")
-    return system, bench, args
+    return system, benchmark, args
 
 
-def closed_loop(system, bench, args, label: str, nthread: int, observer=None):
+def closed_loop(system, benchmark, args, label: str, nthread: int, observer=None):
     """One `rollout()` of controller `label`, as the job's one chunk runs it
-    (nsa.sweep.run_controller); its seconds. The controller is built fresh, untimed."""
-    x0 = bench.initial_states(system)
-    controller = bench.build_controllers()[label]
+    (nsa.run.sweep.run_controller); its seconds. The controller is built fresh, untimed."""
+    x0 = benchmark.initial_states(system)
+    controller = benchmark.build_controllers()[label]
     start = time.perf_counter()
     rollout(
         system,
         controller,
         x0,
-        bench.target_state(system),
-        bench.horizon,
-        bench.tolerances(system),
-        sensing=bench.sensing,
-        limiting=bench.limiting(label),
+        benchmark.target_state(system),
+        benchmark.horizon,
+        benchmark.tolerances(system),
+        sensing=benchmark.sensing,
+        limiting=benchmark.limiting(label),
         record_mb=args.record_mb,  # one chunk of all the starts: the sweep's own sampling
         nthread=nthread,
         progress=False,
         points=np.arange(len(x0)),
-        model_values=bench.model_values(system),
+        model_values=benchmark.model_values(system),
         observer=observer,
     )
     return time.perf_counter() - start
 
 
-def record(system, bench, args, label: str) -> Tape:
+def record(system, benchmark, args, label: str) -> Tape:
     """The commands and stepped simulations of one closed loop (one lane: an observer's).
     The observer sees the batch after every step k (k = 0 before the first), its ctrl the
     command of the step just taken. The closed loop steps the simulations neither diverged
     nor scored (rollout._closed_loop's alive_ids: None while that is all of them), and
     takes no step after its last observation."""
-    steps = max(1, round(bench.horizon / system.dt))
-    B = len(bench.initial_states(system))
+    steps = max(1, round(benchmark.horizon / system.dt))
+    B = len(benchmark.initial_states(system))
     commands = np.zeros((steps, B, system.model.nu))
     ids, scored, end = [], np.zeros(B, dtype=bool), {}
 
@@ -113,17 +113,17 @@ def record(system, bench, args, label: str) -> Tape:
         ids.append(ids[-1] if same else now)
         end.update(qpos=batch.qpos.copy(), live=~diverged)
 
-    closed_loop(system, bench, args, label, 1, observer)
+    closed_loop(system, benchmark, args, label, 1, observer)
     taken = len(ids) - 1
     return Tape(commands[:taken], ids[:taken], end["qpos"], end["live"])
 
 
-def replay(system, bench, tape: Tape, nthread: int) -> tuple[float, float]:
+def replay(system, benchmark, tape: Tape, nthread: int) -> tuple[float, float]:
     """The seconds of stepping the recorded commands (module docstring), and how far the
     end states of the live simulations lie from the closed loop's."""
-    x0 = bench.initial_states(system)
+    x0 = benchmark.initial_states(system)
     batch = mujoco.batch.Batch(system.model, len(x0), nthread=nthread)
-    model_values = bench.model_values(system)
+    model_values = benchmark.model_values(system)
     if model_values is not None:  # before the reset, as the closed loop
         model_values.apply(batch)
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
@@ -143,10 +143,10 @@ def replay(system, bench, tape: Tape, nthread: int) -> tuple[float, float]:
     return seconds, float(gap.max(initial=0.0))
 
 
-def serve(system, bench, args, tapes: dict[str, Tape], out) -> None:
+def serve(system, benchmark, args, tapes: dict[str, Tape], out) -> None:
     """Answer each thread count on stdin with the seconds of every controller's rollout
     and replay on that many threads."""
-    x0 = bench.initial_states(system)
+    x0 = benchmark.initial_states(system)
     for line in sys.stdin:
         if not line.strip():
             return
@@ -154,8 +154,8 @@ def serve(system, bench, args, tapes: dict[str, Tape], out) -> None:
         answer = {"rollout_s": {}, "replay_s": {}, "mismatch": 0.0}
         answer["lanes"] = default_lanes(system, x0, nthread or os.cpu_count() or 1)
         for label, tape in tapes.items():
-            answer["rollout_s"][label] = closed_loop(system, bench, args, label, nthread)
-            seconds, gap = replay(system, bench, tape, nthread)
+            answer["rollout_s"][label] = closed_loop(system, benchmark, args, label, nthread)
+            seconds, gap = replay(system, benchmark, tape, nthread)
             answer["replay_s"][label] = seconds
             answer["mismatch"] = max(answer["mismatch"], gap)
         print(json.dumps(answer), file=out, flush=True)
@@ -164,17 +164,17 @@ def serve(system, bench, args, tapes: dict[str, Tape], out) -> None:
 def main() -> None:
     out = os.fdopen(os.dup(1), "w")  # the answers; anything else printed goes to stderr
     os.dup2(2, 1)
-    system, bench, args = job(json.loads(sys.argv[1]))
-    tapes = {label: record(system, bench, args, label) for label in bench.controllers}
+    system, benchmark, args = job(json.loads(sys.argv[1]))
+    tapes = {label: record(system, benchmark, args, label) for label in benchmark.controllers}
     setup = {
-        "benchmark": bench.name,
+        "benchmark": benchmark.name,
         "controllers": list(tapes),
-        "points": len(bench.initial_states(system)),
-        "steps": max(1, round(bench.horizon / system.dt)),
+        "points": len(benchmark.initial_states(system)),
+        "steps": max(1, round(benchmark.horizon / system.dt)),
         "replayed_steps": {label: len(t.ids) for label, t in tapes.items()},
     }
     print(json.dumps(setup), file=out, flush=True)
-    serve(system, bench, args, tapes, out)
+    serve(system, benchmark, args, tapes, out)
 
 
 if __name__ == "__main__":

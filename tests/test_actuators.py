@@ -9,13 +9,13 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from nsa import resources
-from nsa.actuators import DCMOTOR, SPEED_GAIN, ForceEnvelope, servo_gains
 from nsa.control import BaseController
-from nsa.gl import import_mujoco
-from nsa.limits import at_bound
-from nsa.rollout import rollout
+from nsa.control.limits import at_bound
+from nsa.core import resources
+from nsa.core.gl import import_mujoco
+from nsa.run.rollout import rollout
 from nsa.systems import get_system, system_names
+from nsa.systems.actuators import DCMOTOR, SPEED_GAIN, ForceEnvelope, servo_gains
 
 mujoco = import_mujoco()
 

@@ -6,8 +6,8 @@ import pytest
 
 from nsa.control import Aicardi, Astolfi, JacobianTranspose
 from nsa.control.unicycle_polar import polar_error
-from nsa.kinematic import converged, simulate
-from nsa.linalg import wrap_angle as wrap
+from nsa.core.linalg import wrap_angle as wrap
+from nsa.run.kinematic import converged, simulate
 from nsa.systems import get_system
 
 UNICYCLE = get_system("unicycle")()
@@ -141,8 +141,8 @@ def test_aicardi_refuses_bad_gains(bad):
 def test_the_baselines_run_within_the_actuators_limits(system, label):
     # Through the runner, as in the benchmark: every control sent stays in the admissible
     # range of that step (the tail's range-keeping range, the thrusters' ctrlrange).
-    from nsa.rollout import rollout
-    from nsa.spec import benchmark_path, load_benchmark
+    from nsa.benchmark import benchmark_path, load_benchmark
+    from nsa.run.rollout import rollout
 
     cls = get_system(system)
     bench = load_benchmark(benchmark_path(cls, "baselines"))

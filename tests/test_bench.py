@@ -7,8 +7,8 @@ import pytest
 from conftest import run_bench
 
 from nsa import bench
+from nsa.benchmark import benchmark_path
 from nsa.report import MAX_DRAWN_RUNS, drawn_runs
-from nsa.spec import benchmark_path
 from nsa.systems import get_system
 
 TINY = ["unicycle", "--grid", "--size", "2", "--quiet"]
@@ -129,7 +129,7 @@ def test_malformed_grid_file(tmp_path, edit, needle):
     assert edit[0] in GOOD
     spec = tmp_path / "bad.toml"
     spec.write_text(GOOD.replace(*edit, 1))
-    _one_line_error(run_cli(*TINY, "--spec", str(spec), "--out", str(tmp_path)), needle)
+    _one_line_error(run_cli(*TINY, "--benchmark", str(spec), "--out", str(tmp_path)), needle)
 
 
 @pytest.mark.parametrize(
@@ -141,7 +141,7 @@ def test_unreadable_grid_file(tmp_path, content, needle):
         spec.mkdir()  # a folder where a file should be
     else:
         spec.write_text(content)
-    _one_line_error(run_cli(*SMALL, "--spec", str(spec), "--out", str(tmp_path)), needle)
+    _one_line_error(run_cli(*SMALL, "--benchmark", str(spec), "--out", str(tmp_path)), needle)
 
 
 @pytest.mark.parametrize(
@@ -223,6 +223,20 @@ def test_unknown_benchmark_lists_the_known_ones(tmp_path):
     )
 
 
+def test_the_old_spec_option_still_names_a_file_and_says_its_new_name(tmp_path, capsys):
+    """--spec FILE, the old name of --benchmark FILE, runs the same file with a deprecation
+    line; with --benchmark too it is one error."""
+    own = tmp_path / "mine.toml"
+    own.write_text(GOOD)
+    out = tmp_path / "run"
+    assert bench.main([*SMALL, "--spec", str(own), "--out", str(out)]) == 0
+    assert "--spec FILE is deprecated; give --benchmark FILE" in capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["provenance"]["benchmark_file"] == "mine.toml"
+    proc = run_cli(*SMALL, "--spec", str(own), "--benchmark", "paper")
+    _one_line_error(proc, "give --benchmark FILE alone")
+
+
 def test_labelled_settings_of_one_controller_run_side_by_side(tmp_path):
     """[controllers.LABEL] with a type: two NSA settings in one run, keyed by label."""
     spec = tmp_path / "two.toml"
@@ -230,7 +244,7 @@ def test_labelled_settings_of_one_controller_run_side_by_side(tmp_path):
         GOOD + '\n[controllers.nsa_fast]\ntype = "nsa"\nK = [1.0, 1.0, 1.0]\nkK = 0.5\nkN = 3.0\n'
     )
     out = tmp_path / "run"
-    assert bench.main([*SMALL, "--spec", str(spec), "--out", str(out)]) == 0
+    assert bench.main([*SMALL, "--benchmark", str(spec), "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert list(summary["controllers"]) == ["ikc", "nsa", "nsa_fast"]
     fast, slow = summary["controllers"]["nsa_fast"], summary["controllers"]["nsa"]
@@ -245,7 +259,7 @@ def model_copy(tmp_path):
     """The package's models, copied to a folder of the user's (includes and all)."""
     import shutil
 
-    from nsa import resources
+    from nsa.core import resources
 
     shutil.copytree(resources.home() / "models", tmp_path / "models")
     return tmp_path / "models"

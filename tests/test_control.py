@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+from nsa.benchmark import default_benchmark
 from nsa.control import IKC, NSA, Controller, InputLimits, controller_class, controller_names
 from nsa.control.nsa import (
     MAX_SWITCH_ANGLE,
@@ -17,8 +18,7 @@ from nsa.control.nsa import (
     skew_direction,
     skew_input_form,
 )
-from nsa.kinematic import converged, simulate
-from nsa.linalg import (
+from nsa.core.linalg import (
     OCTONION,
     bdot,
     bmv,
@@ -29,8 +29,8 @@ from nsa.linalg import (
     pinv_mv,
     solve,
 )
-from nsa.linalg import cross as cross_with
-from nsa.spec import default_benchmark
+from nsa.core.linalg import cross as cross_with
+from nsa.run.kinematic import converged, simulate
 from nsa.systems import Unicycle, get_system
 
 RNG = np.random.default_rng(7)
@@ -688,7 +688,7 @@ for name, call in cases.items():
 
 
 def test_the_compiled_laws_take_nothing_from_the_heap_per_point(tmp_path):
-    """Every built-in law keeps its per-point temporaries on the stack (nsa.compiled.scratch):
+    """Every built-in law keeps its per-point temporaries on the stack (nsa.core.compiled.scratch):
     a batch of 40 points makes as many heap allocations in numba's runtime as one point
     does, through every branch (the escape, the range slide, the skew form with an unpaired
     input, 7-D). A heap array per point costs more than the maths of a small law."""

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from nsa.control import NSA
-from nsa.errors import SpecError
-from nsa.linalg import null_direction
-from nsa.rollout import rollout
+from nsa.core.errors import SpecError
+from nsa.core.linalg import null_direction
+from nsa.run.rollout import rollout
 from nsa.systems import OneData, get_system, so3
 
 POS = mujoco.mjtStage.mjSTAGE_POS

@@ -83,7 +83,7 @@ def _use_from_elsewhere(python: Path, work: Path, expect_inside: Path, fresh: bo
     where = _sh(
         python,
         "-c",
-        "import nsa, nsa.resources as r; print(nsa.__file__); print(r.home() / 'models')",
+        "import nsa, nsa.core.resources as r; print(nsa.__file__); print(r.home() / 'models')",
         cwd=work,
         env=env,
     ).stdout.split()
@@ -95,7 +95,7 @@ def _use_from_elsewhere(python: Path, work: Path, expect_inside: Path, fresh: bo
     first = _sh(*sweep, "--quiet", cwd=work, env=env).stderr
     assert (work / "runs" / "unicycle" / "paper" / "summary.json").is_file()
     # The first run after the install compiles the kernels and says so, with the time it
-    # took; the second loads them from the cache (nsa.compiled) and says nothing of it.
+    # took; the second loads them from the cache (nsa.core.compiled) and says nothing of it.
     if fresh:
         assert "nsa: compiling" in first and "nsa: compiled in" in first, first
     second = _sh(*sweep, "--quiet", "--out", work / "again", cwd=work, env=env).stderr

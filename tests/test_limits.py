@@ -1,4 +1,4 @@
-"""The compiled limiter (nsa/limits.py) against the same maths written out in numpy, bit
+"""The compiled limiter (nsa/control/limits.py) against the same maths written out in numpy, bit
 for bit: NaN, infinities, one-way ranges and signed zeros included. The numpy below is the
 limiter as the runner had it before the loop was compiled; its results are the committed
 ones, so the kernel must reproduce them exactly, not to a tolerance."""
@@ -6,7 +6,7 @@ ones, so the kernel must reproduce them exactly, not to a tolerance."""
 import numpy as np
 import pytest
 
-from nsa.limits import limit_command, limit_controls, limit_with_drift
+from nsa.control.limits import limit_command, limit_controls, limit_with_drift
 
 
 def numpy_limit_controls(ctrl, ctrlrange):

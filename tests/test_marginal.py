@@ -6,11 +6,12 @@ import json
 import numpy as np
 import pytest
 
-from nsa import bench, marginal
-from nsa.grid import Axis, Grid
-from nsa.rollout import run_episode
-from nsa.spec import benchmark_path, load_benchmark
-from nsa.sweep import run_block
+from nsa import bench
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.benchmark.grid import Axis, Grid
+from nsa.run import marginal
+from nsa.run.rollout import run_episode
+from nsa.run.sweep import run_block
 from nsa.systems import get_system
 
 
@@ -79,7 +80,7 @@ def test_a_copy_moved_by_nothing_runs_its_start_again_noise_and_all(monkeypatch)
     """With the move made zero, every copy in the batch is its start run again: the same
     sensor noise (keyed by the start's index, not the copy's place in the batch), the same
     records, and no point marginal."""
-    from nsa import sweep
+    from nsa.run import sweep
 
     runs = []
     monkeypatch.setattr(sweep, "perturbed", lambda x0, scale, points, k: x0.copy())

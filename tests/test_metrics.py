@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from nsa.metrics import Tracker
+from nsa.run.metrics import Tracker
 
 DT, STEPS = 0.5, 40  # a 20 s horizon; the final window is 15-20 s
 
@@ -57,7 +57,7 @@ def test_a_run_that_stays_outside_reaches_its_neighbourhood_at_once():
 def test_delta_is_grouped_by_the_drift_no_input_cancels():
     """by_null_drift: one row per distinct drift in the null space (a lattice's), with its
     median Delta and convergence; random drifts are binned by quantile; no drift, no rows."""
-    from nsa.metrics import DRIFT_GROUPS, by_null_drift
+    from nsa.run.metrics import DRIFT_GROUPS, by_null_drift
 
     drift = np.array([0.0, 0.0, 0.1, 0.1, 0.2, 0.2])
     records = {

@@ -8,12 +8,12 @@ import dataclasses
 import numpy as np
 import pytest
 
+from nsa.benchmark import benchmark_path, load_benchmark
 from nsa.control import NSAMPC, InputLimits
 from nsa.control.mpc import into_limits
 from nsa.control.passive import Passive
 from nsa.model_error import prediction_error
-from nsa.rollout import rollout
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.run.rollout import rollout
 from nsa.systems import get_system
 from nsa.systems.momentum_twin import placed
 

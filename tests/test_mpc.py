@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
+from nsa.benchmark import benchmark_path, default_benchmark, load_benchmark
 from nsa.control import IKC, MPC, NSA, NSAMPC, InputLimits, controller_class
 from nsa.control.mpc import into_limits, plan_cost, weighted_v
-from nsa.errors import ControllerError
-from nsa.kinematic import simulate
-from nsa.linalg import bmv, null_direction
+from nsa.core.errors import ControllerError
+from nsa.core.linalg import bmv, null_direction
 from nsa.model_error import prediction_error
-from nsa.spec import benchmark_path, default_benchmark, load_benchmark
+from nsa.run.kinematic import simulate
 from nsa.systems import Unicycle, get_system
 
 UNICYCLE = Unicycle()

@@ -17,9 +17,9 @@ ALLOWED = {
     # the plant: writes the hull's hydrodynamic forces for the coming step
     ("systems/underwater_vehicle.py", "_apply_hydrodynamics"): "qfrc_applied",
     # the runner's measures (effort, saturation), after the command is given
-    ("rollout.py", "_closed_loop"): "actuator_force",
+    ("run/rollout.py", "_closed_loop"): "actuator_force",
     # a model check: the servos' loop gain, probed on a scratch MjData
-    ("actuators.py", "servo_gains"): "actuator_force",
+    ("systems/actuators.py", "servo_gains"): "actuator_force",
 }
 
 

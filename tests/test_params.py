@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from nsa import bench, report
-from nsa.rollout import rollout
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.run.rollout import rollout
 from nsa.systems import get_system
 from tests.test_bench import run_cli
 from tests.test_scale import outcome, same
@@ -110,7 +110,7 @@ def test_lanes_carry_their_own_parameters(tmp_path):
 
 def test_chunking_invariance_with_a_parameter_axis(tmp_path):
     spec = paper_with(tmp_path, WHEEL)
-    args = ["unicycle", "--spec", str(spec), "--grid", "--size", "2", "--horizon", "0.5"]
+    args = ["unicycle", "--benchmark", str(spec), "--grid", "--size", "2", "--horizon", "0.5"]
     args += ["--threads", "1", "--quiet"]
     assert bench.main([*args, "--out", str(tmp_path / "whole")]) == 0
     assert bench.main([*args, "--out", str(tmp_path / "ones"), "--chunk-size", "1"]) == 0
@@ -124,7 +124,7 @@ def test_results_group_by_a_model_parameter_and_by_a_gain(tmp_path, capsys):
     text = spec.read_text().replace("kN = 2.1", "kN = { min = 1.0, max = 2.0, num = 2 }")
     spec.write_text(text)
     out = tmp_path / "run"
-    args = ["unicycle", "--spec", str(spec), "--grid", "--size", "2", "--horizon", "3"]
+    args = ["unicycle", "--benchmark", str(spec), "--grid", "--size", "2", "--horizon", "3"]
     assert bench.main([*args, "--threads", "1", "--quiet", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert list(summary["controllers"]) == ["ikc", "nsa_kN1", "nsa_kN2"]
@@ -160,6 +160,6 @@ def test_results_group_by_a_model_parameter_and_by_a_gain(tmp_path, capsys):
 )
 def test_bad_model_parameters_are_one_line_errors(tmp_path, table, message):
     spec = paper_with(tmp_path, f"\n[model.p]\n{table}\n")
-    proc = run_cli("unicycle", "--spec", str(spec), "--grid", "--size", "2", "--quiet")
+    proc = run_cli("unicycle", "--benchmark", str(spec), "--grid", "--size", "2", "--quiet")
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr

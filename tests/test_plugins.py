@@ -153,7 +153,7 @@ def test_gains_from_a_file_and_a_type_path_in_a_benchmark_file(plugins):
     proc = run_bench(
         *[
             "unicycle",
-            "--spec",
+            "--benchmark",
             str(plugins / "spec.toml"),
             "--grid",
             "--size",

@@ -6,7 +6,7 @@ import subprocess
 
 import pytest
 
-from nsa.provenance import commit_of
+from nsa.core.provenance import commit_of
 
 
 def test_a_changed_package_model_or_benchmark_file_is_dirty(tmp_path):
@@ -38,8 +38,9 @@ def test_a_sweep_records_the_commit_of_when_it_started(monkeypatch):
     """The commit is read as a sweep starts: code changed (or committed) while it runs does
     not relabel what ran. The checkout is played by commit_of, which says "before" until
     the first controller's block has run, and "after" from then on."""
-    from nsa import provenance, sweep
-    from nsa.spec import default_benchmark
+    from nsa.benchmark import default_benchmark
+    from nsa.core import provenance
+    from nsa.run import sweep
     from nsa.systems import get_system
 
     state = {"commit": "before"}

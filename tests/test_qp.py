@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from test_qp_solve import clarabel
 
+from nsa.benchmark import benchmark_path, load_benchmark
 from nsa.control import NSA, NSAQP, InputLimits
 from nsa.control.qp import limit_rows
-from nsa.linalg import bdot, bmv, left_pinv, null_direction
-from nsa.rollout import rollout
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.core.linalg import bdot, bmv, left_pinv, null_direction
+from nsa.run.rollout import rollout
 from nsa.systems import get_system
 
 RNG = np.random.default_rng(11)

@@ -8,13 +8,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from nsa import ceiling as ceilings
 from nsa import reachability, report
-from nsa.errors import SpecError
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.benchmark import ceiling as ceilings
+from nsa.core.errors import SpecError
 from nsa.reachability import TWIN_DT, Budget, PathFollower, plan
-from nsa.rollout import rollout
-from nsa.spec import benchmark_path, load_benchmark
-from nsa.sweep import sweep
+from nsa.run.rollout import rollout
+from nsa.run.sweep import sweep
 from nsa.systems import OneData, get_system
 from nsa.systems.momentum_twin import MomentumTwin, start_momentum, start_quat
 
@@ -167,7 +167,7 @@ def test_a_report_gives_the_ceiling_and_each_controllers_share(flight, tmp_path)
     c, nsa = summary["ceiling"], summary["controllers"]["nsa"]
     assert c["current"] and c["planner_converged"] == 0 and c["raised_by"]["nsa"] > 0
     assert nsa["share_of_ceiling"] == pytest.approx(nsa["converged"] / c["converged"])
-    text = report.render(summary)
+    text = report.markdown(summary)
     assert f"| **ceiling** | {100 * c['converged_fraction']:.1f}% ({c['converged']}/32)" in text
     assert f"nsa raised the ceiling: it reached {c['raised_by']['nsa']} starts" in text
     assert f"The {32 - c['converged']} starts nobody reached" in text

@@ -1,4 +1,4 @@
-"""Systems and controllers by name through entry points (nsa.registry): what a package's
+"""Systems and controllers by name through entry points (nsa.core.registry): what a package's
 registration can get wrong is refused in one line, where it is used, and the rest runs."""
 
 import textwrap
@@ -7,7 +7,7 @@ import pytest
 from conftest import run_bench
 
 from nsa.control import controller_class, controller_names
-from nsa.errors import ControllerError, UnknownSystem
+from nsa.core.errors import ControllerError, UnknownSystem
 from nsa.systems import Unicycle, get_system, system_names, system_ref
 
 PLUGINS = """

@@ -1,6 +1,6 @@
 """CI regression: every benchmark with a ci_size runs on that reduced grid and must match its
 committed baseline, results/SYSTEM/BENCHMARK/ci/ in the system's home (made by the command
-in its summary.json, with the marginal check on: nsa.marginal).
+in its summary.json, with the marginal check on: nsa.run.marginal).
 
 The run starts from the grid moved by 1e-12 of its scale, so that its floating-point results
 differ from the baseline's in the last bits, as another CPU's would (its libm and SIMD paths
@@ -13,7 +13,7 @@ round otherwise). Compared, per controller:
   that a 1e-12 move changes by up to 15%, though its outcome holds;
 - where a drift benchmark's points have a drift in the null space at the target (which no
   input cancels: no point of theirs converges), its headline: the median Delta of each
-  group of equal such drift (nsa.metrics.by_null_drift), to 10%.
+  group of equal such drift (nsa.run.metrics.by_null_drift), to 10%.
 """
 
 from dataclasses import replace
@@ -21,13 +21,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from nsa import ceiling as ceilings
-from nsa import results
-from nsa.grid import Axis
-from nsa.marginal import REFERENCE_DIRECTIONS, grid_scale
-from nsa.metrics import drift_groups
-from nsa.spec import Benchmark, benchmark_files, load_benchmark
-from nsa.sweep import sweep
+from nsa.benchmark import Benchmark, benchmark_files, load_benchmark
+from nsa.benchmark import ceiling as ceilings
+from nsa.benchmark.grid import Axis
+from nsa.run import results
+from nsa.run.marginal import REFERENCE_DIRECTIONS, grid_scale
+from nsa.run.metrics import drift_groups
+from nsa.run.sweep import sweep
 from nsa.systems import get_system, system_names
 
 # Every benchmark with a ci_size has a CI baseline: System.results_dir() / BENCHMARK / "ci".
@@ -48,7 +48,7 @@ HEADLINE_TOLERANCE = 0.10  # relative, on a median Delta of a group of equal dri
 
 def shifted(bench: Benchmark, names: tuple[str, ...], size: float) -> Benchmark:
     """`bench` with its grid's initial-state components `names` moved by `size` of the
-    grid's scale (nsa.marginal.grid_scale): the same lattice, every start a hair away."""
+    grid's scale (nsa.run.marginal.grid_scale): the same lattice, every start a hair away."""
     comps = dict(bench.grid.components)
     for name, scale in zip(names, grid_scale(bench.grid, names)):
         v, d = comps[name], size * scale
@@ -97,7 +97,7 @@ def compare(label: str, base: dict, now: dict) -> list[str]:
     return [f"{label}: {m}" for m in out]
 
 
-# Every benchmark that names a reachability ceiling (nsa.ceiling).
+# Every benchmark that names a reachability ceiling (nsa.benchmark.ceiling).
 CEILINGS = [
     (system, name)
     for system, cls in ((n, get_system(n)) for n in system_names())

@@ -56,7 +56,7 @@ def test_clip_is_written(clip):
 
 
 def test_clip_decodes_with_the_right_frames(clip):
-    from nsa import video
+    from nsa.outputs import video
 
     out, proc = clip
     assert proc.returncode == 0, proc.stderr
@@ -175,8 +175,8 @@ def test_a_rendering_failure_keeps_the_sweep(tmp_path):
 def test_every_system_renders(system, tmp_path):
     """Each registered system renders through EGL with its own camera: 0.2 s at 10 fps of
     its default benchmark's default start, every frame drawn (not blank)."""
-    from nsa import video
-    from nsa.spec import default_benchmark
+    from nsa.benchmark import default_benchmark
+    from nsa.outputs import video
 
     label = list(default_benchmark(get_system(system)).controllers)[-1]  # NSA or NSA-QP
     out = tmp_path / f"{system}.mp4"

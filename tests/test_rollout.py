@@ -4,8 +4,8 @@ episode, from a benchmark or built directly, with the sampled steps its caller p
 import numpy as np
 import pytest
 
-from nsa.rollout import Episode, Rollout, concatenate, rollout, run_episode, sampled_steps
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.run.rollout import Episode, Rollout, concatenate, rollout, run_episode, sampled_steps
 from nsa.systems import get_system, system_names
 
 # Every system's default benchmark, those whose system keeps state per batch (a current
@@ -70,7 +70,7 @@ def test_bad_lanes_rejected(lanes):
 
 
 def test_concatenate_counts_a_record_missing_in_a_block_as_zero():
-    """The merge of lanes and of a sweep's chunks (nsa.scale): a controller event that
+    """The merge of lanes and of a sweep's chunks (nsa.run.scale): a controller event that
     one block never raised has no record there, and counts zero steps for its points."""
     times = np.array([0.0, 0.1])
 

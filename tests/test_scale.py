@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 from conftest import run_bench
 
-from nsa import bench, results
-from nsa.backends import Backend
+from nsa import bench
+from nsa.run import results
+from nsa.run.backends import Backend
 
 # A tiny noisy, delayed grid: 9 starts, 0.3 s; the noise makes chunking invariance a test
 # of the per-point noise keys, not only of independent simulations.

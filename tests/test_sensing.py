@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from nsa.actuators import actuator_ranges
-from nsa.limits import limit_controls
-from nsa.rollout import rollout
-from nsa.sensing import Measurement, Sensing, SensingError
-from nsa.spec import default_benchmark
+from nsa.benchmark import default_benchmark
+from nsa.benchmark.sensing import Measurement, Sensing, SensingError
+from nsa.control.limits import limit_controls
+from nsa.run.rollout import rollout
 from nsa.systems import Unicycle, get_system
+from nsa.systems.actuators import actuator_ranges
 
 BENCH = default_benchmark(get_system("unicycle"))
 NSA = BENCH.build_controllers()["nsa"]

@@ -8,8 +8,8 @@ import pytest
 from dm_env import test_utils
 
 from nsa import suite
-from nsa.rollout import rollout
-from nsa.spec import benchmark_path, default_benchmark, load_benchmark
+from nsa.benchmark import benchmark_path, default_benchmark, load_benchmark
+from nsa.run.rollout import rollout
 from nsa.systems import get_system, system_names
 
 

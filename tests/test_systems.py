@@ -14,10 +14,10 @@ import pytest
 from conftest import run_python
 from test_plugins import doc_example
 
-from nsa.errors import SpecError
-from nsa.gl import import_mujoco
-from nsa.rollout import rollout
-from nsa.spec import DEFAULT_TAG, benchmark_files, load_benchmark
+from nsa.benchmark import DEFAULT_TAG, benchmark_files, load_benchmark
+from nsa.core.errors import SpecError
+from nsa.core.gl import import_mujoco
+from nsa.run.rollout import rollout
 from nsa.systems import OneData, System, get_system, system_names
 
 mujoco = import_mujoco()

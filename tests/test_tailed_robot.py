@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from conftest import run_bench
 
+from nsa.benchmark import benchmark_path, load_benchmark
 from nsa.control import NSA, Passive
-from nsa.limits import limit_controls
-from nsa.metrics import Tracker
-from nsa.rollout import rollout
-from nsa.spec import benchmark_path, load_benchmark
+from nsa.control.limits import limit_controls
+from nsa.run.metrics import Tracker
+from nsa.run.rollout import rollout
 from nsa.systems import OneData, get_system, so3
 from nsa.systems.base import System
 from nsa.systems.stops import RANGE_MARGIN, barrier_slope

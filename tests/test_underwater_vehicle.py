@@ -7,11 +7,11 @@ import mujoco.batch
 import numpy as np
 import pytest
 
+from nsa.benchmark import benchmark_files, default_benchmark, load_benchmark
 from nsa.control import IKC
-from nsa.errors import SpecError
-from nsa.limits import limit_command, limit_controls, limit_with_drift
-from nsa.rollout import rollout
-from nsa.spec import benchmark_files, default_benchmark, load_benchmark
+from nsa.control.limits import limit_command, limit_controls, limit_with_drift
+from nsa.core.errors import SpecError
+from nsa.run.rollout import rollout
 from nsa.systems import UnderwaterVehicle
 from nsa.systems.underwater_heave import UnderwaterHeave
 from nsa.systems.underwater_vehicle import current_field
@@ -343,12 +343,16 @@ def test_a_bad_current_spec_in_a_file_exits_2(tmp_path):
     spec = tmp_path / "bad.toml"
     spec.write_text(text.replace('current = "uniform"', 'current = "tidal"'))
     assert (
-        main(["underwater_vehicle", "--spec", str(spec), "--grid", "--out", str(tmp_path / "o")])
+        main(
+            ["underwater_vehicle", "--benchmark", str(spec), "--grid", "--out", str(tmp_path / "o")]
+        )
         == 2
     )
     spec.write_text(text.replace("current_speed = { min = 0.0", "current_speed = { min = -1.0"))
     assert (
-        main(["underwater_vehicle", "--spec", str(spec), "--grid", "--out", str(tmp_path / "o")])
+        main(
+            ["underwater_vehicle", "--benchmark", str(spec), "--grid", "--out", str(tmp_path / "o")]
+        )
         == 2
     )
 

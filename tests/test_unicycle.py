@@ -5,12 +5,12 @@ import mujoco.batch
 import numpy as np
 import pytest
 
-from nsa.actuators import ForceEnvelope
-from nsa.limits import limit_controls
-from nsa.metrics import null_line_distance
-from nsa.rollout import rollout
-from nsa.spec import default_benchmark
+from nsa.benchmark import default_benchmark
+from nsa.control.limits import limit_controls
+from nsa.run.metrics import null_line_distance
+from nsa.run.rollout import rollout
 from nsa.systems import OneData, Unicycle, get_system
+from nsa.systems.actuators import ForceEnvelope
 
 TARGET = np.array([0.0, 0.0, np.pi / 3])
 TOL = np.array([0.01, 1.0])

@@ -1,6 +1,6 @@
 """The controllers: registered by name through the entry-point group `nsa.controllers`
-(nsa.registry), or a controller outside any package by its import path.
-No MuJoCo here: the laws are numpy and compiled per-point kernels (nsa.compiled)."""
+(nsa.core.registry), or a controller outside any package by its import path.
+No MuJoCo here: the laws are numpy and compiled per-point kernels (nsa.core.compiled)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from nsa.control.nsa import NSA
 from nsa.control.passive import Passive
 from nsa.control.qp import NSAQP
 from nsa.control.unicycle_polar import Aicardi, Astolfi
-from nsa.errors import ControllerError
-from nsa.registry import Registry
+from nsa.core.errors import ControllerError
+from nsa.core.registry import Registry
 
 REGISTRY = Registry(
     "nsa.controllers", BaseController, "nsa.control.BaseController", "controller", ControllerError

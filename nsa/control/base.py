@@ -1,7 +1,7 @@
 """What every controller is: a batched map from the error and the system's J, f to u.
 
 Controllers know nothing of MuJoCo (the built-in laws are written per point and compiled,
-nsa.compiled; a plug-in may be batched numpy), so they can be tested on kinematic
+nsa.core.compiled; a plug-in may be batched numpy), so they can be tested on kinematic
 models alone. They see only `e = x_d (-) x`, `J(x)`, `f(x)` and the input limits, and
 command the input u of `xdot = f(x) + J(x) u`; the system turns u into actuator controls.
 """

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.compiled import kernel, scratch
 from nsa.control.base import Controller
-from nsa.linalg import pinv_mv
+from nsa.core.compiled import kernel, scratch
+from nsa.core.linalg import pinv_mv
 
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8[:])", "(n),(n,m),(n),(n),()->(m)")

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.compiled import kernel
 from nsa.control.base import BaseController
-from nsa.linalg import inner, pinv_mv
+from nsa.core.compiled import kernel
+from nsa.core.linalg import inner, pinv_mv
 
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8, f8[:])", "(n),(n,m),(n),()->(m)")

@@ -40,12 +40,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from nsa.compiled import kernel, scratch
 from nsa.control.base import InputLimits
 from nsa.control.ikc import IKC
+from nsa.control.limits import feedback_share
 from nsa.control.nsa import NSA
-from nsa.limits import feedback_share
-from nsa.linalg import matvec, pinv_mv
+from nsa.core.compiled import kernel, scratch
+from nsa.core.linalg import matvec, pinv_mv
 
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8, f8[:])", "(n),(n,m),(n),()->()")

@@ -29,9 +29,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from nsa.compiled import jit, kernel, scratch
 from nsa.control.base import Controller
-from nsa.linalg import (
+from nsa.core.compiled import jit, kernel, scratch
+from nsa.core.linalg import (
     OCTONION,
     cross,
     cross_product_table,

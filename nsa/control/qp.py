@@ -30,7 +30,7 @@ import numpy as np
 from nsa.control.base import InputLimits
 from nsa.control.nsa import NSA
 from nsa.control.qp_solve import Status, solve
-from nsa.linalg import bdot, bmv
+from nsa.core.linalg import bdot, bmv
 
 BIG = 1e30  # stands for an unlimited bound: finite, so the solver's arithmetic stays finite
 

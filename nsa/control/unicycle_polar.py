@@ -40,18 +40,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.compiled import jit, kernel
 from nsa.control.base import BaseController
-from nsa.linalg import pinv_mv, wrap_angle
+from nsa.core.compiled import jit, kernel
+from nsa.core.linalg import pinv_mv, wrap_angle
 
 
 @jit
 def polar_error(e, J):
     """(rho, alpha, theta) from e (3,) and the unicycle's J (3, 2)."""
     target_heading = math.atan2(J[1, 0], J[0, 0]) + e[2]
-    ct, st = math.cos(target_heading), math.sin(target_heading)
-    gx = ct * e[0] + st * e[1]  # the position error in the target's frame
-    gy = -st * e[0] + ct * e[1]
+    cos_h, sin_h = math.cos(target_heading), math.sin(target_heading)
+    gx = cos_h * e[0] + sin_h * e[1]  # the position error in the target's frame
+    gy = -sin_h * e[0] + cos_h * e[1]
     theta = math.atan2(gy, gx)
     return math.hypot(gx, gy), wrap_angle(theta + e[2]), theta  # alpha = theta - phi, phi = -e_h
 

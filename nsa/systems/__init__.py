@@ -1,10 +1,10 @@
 """The benchmark systems: registered by name through the entry-point group `nsa.systems`
-(nsa.registry), or a system outside any package by its import path."""
+(nsa.core.registry), or a system outside any package by its import path."""
 
 from __future__ import annotations
 
-from nsa.errors import UnknownSystem
-from nsa.registry import Registry
+from nsa.core.errors import UnknownSystem
+from nsa.core.registry import Registry
 from nsa.systems.base import Measure, Observation, OneData, System
 from nsa.systems.floating_arm import FloatingArm
 from nsa.systems.tailed_robot import TailedRobot

@@ -18,12 +18,12 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from nsa import resources
-from nsa.actuators import unlimited_free
-from nsa.compiled import kernel
-from nsa.errors import SpecError
-from nsa.gl import import_mujoco
-from nsa.linalg import wrap_angle
+from nsa.core import resources
+from nsa.core.compiled import kernel
+from nsa.core.errors import SpecError
+from nsa.core.gl import import_mujoco
+from nsa.core.linalg import wrap_angle
+from nsa.systems.actuators import unlimited_free
 from nsa.systems.prediction import StateKinematics
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL
@@ -208,7 +208,7 @@ class System:
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """J(x) (B, n, m) for systems whose J depends on the control state alone; the
-        kinematic twin (nsa.kinematic) needs it. Others read J from the simulation."""
+        kinematic twin (nsa.run.kinematic) needs it. Others read J from the simulation."""
         raise NotImplementedError(f"{self.name}: J depends on more than the state")
 
     @property

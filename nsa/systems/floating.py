@@ -10,8 +10,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from nsa.errors import SpecError
-from nsa.gl import import_mujoco
+from nsa.core.errors import SpecError
+from nsa.core.gl import import_mujoco
 from nsa.systems.base import Observation, OneData, System
 from nsa.systems.momentum import FreeAttitude, bind_fields
 from nsa.systems.momentum_prediction import MomentumKinematics, MomentumProbe

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.errors import SpecError
+from nsa.core.errors import SpecError
 
 COEFFICIENTS = (
     "X_uu", "X_vr", "Y_vv", "Y_rr", "Y_uv", "Y_ur", "N_vv", "N_rr", "N_uv", "N_ur", "Z_ww", "Z_uw"

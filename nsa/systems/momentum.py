@@ -48,8 +48,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from nsa.compiled import jit
-from nsa.linalg import solve
+from nsa.core.compiled import jit
+from nsa.core.linalg import solve
 from nsa.systems import so3
 
 FIELDS = ("cdof", "cinert")

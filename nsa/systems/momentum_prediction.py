@@ -32,8 +32,8 @@ from typing import NamedTuple
 import numpy as np
 
 from nsa.control.base import InputLimits
-from nsa.gl import import_mujoco
-from nsa.linalg import bmv, solve
+from nsa.core.gl import import_mujoco
+from nsa.core.linalg import bmv, solve
 from nsa.systems import so3
 from nsa.systems.momentum import bind_fields
 from nsa.systems.prediction import PlantModel

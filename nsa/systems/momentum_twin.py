@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from nsa.compiled import jit
-from nsa.gl import import_mujoco
+from nsa.core.compiled import jit
+from nsa.core.gl import import_mujoco
 from nsa.systems import so3
 from nsa.systems.momentum import FreeAttitude, bind_fields, momentum_map
 from nsa.systems.stops import stopping_speed

@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from nsa.linalg import bmv
+from nsa.core.linalg import bmv
 
 
 class PlanState(NamedTuple):

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.actuators import ForceEnvelope, servo_gains
-from nsa.errors import SpecError
-from nsa.gl import import_mujoco
+from nsa.core.errors import SpecError
+from nsa.core.gl import import_mujoco
+from nsa.systems.actuators import ForceEnvelope, servo_gains
 
 mujoco = import_mujoco()
 

@@ -37,7 +37,7 @@ import functools
 
 import numpy as np
 
-from nsa.errors import SpecError
+from nsa.core.errors import SpecError
 from nsa.systems import so3
 from nsa.systems.base import Measure
 from nsa.systems.floating import FloatingBase

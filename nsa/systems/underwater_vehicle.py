@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from nsa.errors import SpecError
+from nsa.core.errors import SpecError
 from nsa.systems.base import Observation, mujoco
 from nsa.systems.hydrodynamics import Hull
 from nsa.systems.planar import PlanarPose

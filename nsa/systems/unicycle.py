@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from nsa.errors import SpecError
+from nsa.core.errors import SpecError
 from nsa.systems.base import Observation
 from nsa.systems.planar import PlanarPose
 

@@ -12,7 +12,7 @@ import importlib
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
 
-from nsa.errors import BenchmarkError
+from nsa.core.errors import BenchmarkError
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Lanes: how many sub-batches a rollout runs side by side, from what a step costs.
 
-`nsa.rollout.rollout` runs a batch on several threads as lanes, each its own Batch, so
+`nsa.run.rollout.rollout` runs a batch on several threads as lanes, each its own Batch, so
 that one lane's controller numpy (under the GIL) overlaps another's physics
 (`Batch.step` releases it). Lanes pay only where the physics is heavy enough:
 `default_lanes` times a few steps of a copy of the system (`physics_step_us`) and picks
@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from nsa.gl import import_mujoco
+from nsa.core.gl import import_mujoco
 from nsa.systems import System
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL

@@ -7,7 +7,7 @@ error measures, the sensing, and labelled controller settings: `[controllers.LAB
 can run side by side; `[parameters]` holds the system's own settings (System.parameters).
 
 Sweeps beyond the initial states: `[model.NAME]` tables sweep MjModel fields per simulation
-(nsa.model_params: `field`, `elements`, `column`, and `scale` or `value`, a number or
+(nsa.benchmark.model_params: `field`, `elements`, `column`, and `scale` or `value`, a number or
 {min, max, num}); they are grid axes after the state's, so every initial state runs under
 every value. A controller gain given as {min, max, num} expands into labelled settings,
 one per value, labelled `LABEL_GAINVALUE` (e.g. `nsa_kN2.1`), each remembering in `sweep`
@@ -26,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
+from nsa.benchmark.grid import Axis, Grid
+from nsa.benchmark.model_params import ModelParam, ModelValues, check_values
+from nsa.benchmark.sensing import Sensing
 from nsa.control import BaseController, controller_class
-from nsa.errors import BenchmarkError, ControllerError, GridError, SpecError, check_keys
-from nsa.grid import Axis, Grid
-from nsa.limits import LIMITING
-from nsa.model_params import ModelParam, ModelValues, check_values
-from nsa.sensing import Sensing
+from nsa.control.limits import LIMITING
+from nsa.core.errors import BenchmarkError, ControllerError, GridError, SpecError, check_keys
 from nsa.systems import System
 
 DEFAULT_TAG = "default"
@@ -424,7 +424,10 @@ def benchmark_files(system: type[System] | System) -> dict[str, Path]:
 
 
 def benchmark_path(system: type[System] | System, name: str | None = None) -> Path:
-    """The file of benchmark `name` of `system`, or of its default one."""
+    """The file of benchmark `name` of `system`, or of its default one; a `name` that ends
+    in .toml is a benchmark file of one's own, wherever it is."""
+    if name is not None and name.endswith(".toml"):
+        return Path(name)
     files = benchmark_files(system)
     if name is None:
         defaults = [p for p in files.values() if DEFAULT_TAG in load_benchmark(p).tags]

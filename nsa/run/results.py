@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from nsa.errors import OutputError
+from nsa.core.errors import OutputError
 
 if TYPE_CHECKING:  # for the annotation only: writing results needs no MuJoCo
-    from nsa.rollout import Rollout
+    from nsa.run.rollout import Rollout
 
 
 def check_writable(out: Path) -> None:

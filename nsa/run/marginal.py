@@ -11,7 +11,7 @@ cannot be compared across machines, and the CI regression compares the robust on
 (tests/test_regression.py).
 
 The directions are keyed by each point's global index in its sweep
-(nsa.sensing.point_normals, the sensor noise's generator), so a chunked sweep perturbs
+(nsa.benchmark.sensing.point_normals, the sensor noise's generator), so a chunked sweep perturbs
 every point as the whole sweep does.
 """
 
@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from nsa.grid import Axis, Grid
-from nsa.sensing import point_normals
+from nsa.benchmark.grid import Axis, Grid
+from nsa.benchmark.sensing import point_normals
 
 PERTURBATION = 1e-9  # of the grid's scale, per component
 REFERENCE_DIRECTIONS = 4  # the --marginal of the committed reference runs and CI baselines

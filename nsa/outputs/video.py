@@ -19,10 +19,10 @@ import mediapy
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from nsa import gl
+from nsa.benchmark.sensing import Sensing
 from nsa.control import Controller
-from nsa.rollout import rollout
-from nsa.sensing import Sensing
+from nsa.core import gl
+from nsa.run.rollout import rollout
 from nsa.systems import OneData, System
 
 mujoco = gl.import_mujoco()  # through the guard, which keeps why OpenGL did not load

@@ -17,19 +17,19 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa import ceiling as ceilings
-from nsa import provenance
-from nsa.errors import ResourceError
-from nsa.marginal import grid_scale, perturbed
-from nsa.metrics import null_line_distance, summarize
-from nsa.rollout import Episode, Rollout, run_episode
-from nsa.spec import Benchmark, benchmark_from_dict
+from nsa.benchmark import Benchmark, benchmark_from_dict
+from nsa.benchmark import ceiling as ceilings
+from nsa.core import provenance
+from nsa.core.errors import ResourceError
+from nsa.run.marginal import grid_scale, perturbed
+from nsa.run.metrics import null_line_distance, summarize
+from nsa.run.rollout import Episode, Rollout, run_episode
 from nsa.systems import System, get_system, system_ref
 
 
 def run_block(
     system_name: str,
-    benchmark: dict,
+    benchmark_json: dict,
     label: str,
     start: int = 0,
     stop: int | None = None,
@@ -37,17 +37,17 @@ def run_block(
     model_file: str | None = None,
     **options,
 ) -> Rollout:
-    """`run_controller` of controller `label` of `benchmark` (Benchmark.to_json) on starts
-    [start, stop), decoded here: the system by its name, on its own model or on the MJCF
-    `model_file`; `options` are run_controller's."""
-    bench = benchmark_from_dict(benchmark, f"benchmark {benchmark.get('name')}")
-    system = bench.make_system(get_system(system_name), model_file)
-    return run_controller(system, bench, label, start, stop, **options)
+    """`run_controller` of controller `label` of the benchmark `benchmark_json`
+    (Benchmark.to_json) on starts [start, stop), decoded here: the system by its name, on
+    its own model or on the MJCF `model_file`; `options` are run_controller's."""
+    benchmark = benchmark_from_dict(benchmark_json, f"benchmark {benchmark_json.get('name')}")
+    system = benchmark.make_system(get_system(system_name), model_file)
+    return run_controller(system, benchmark, label, start, stop, **options)
 
 
 def run_controller(
     system: System,
-    bench: Benchmark,
+    benchmark: Benchmark,
     label: str,
     start: int = 0,
     stop: int | None = None,
@@ -58,32 +58,32 @@ def run_controller(
     total_points: int | None = None,
     marginal: int = 0,
 ) -> Rollout:
-    """Controller `label` of `bench` on `system` from starts [start, stop). With
+    """Controller `label` of `benchmark` on `system` from starts [start, stop). With
     `total_points` (the sweep's size) the block records the samples the whole sweep in one
     batch would (its Episode's sampled steps are the sweep's), so that blocks merge into
     exactly that sweep's records. With `marginal` = k, each start also runs k times moved
-    far below any sensor's resolution (nsa.marginal), and the records say which points'
+    far below any sensor's resolution (nsa.run.marginal), and the records say which points'
     outcomes changed (`marginal`)."""
-    x0 = bench.initial_states(system)[start:stop]
-    model_values = bench.model_values(system)
+    x0 = benchmark.initial_states(system)[start:stop]
+    model_values = benchmark.model_values(system)
     if model_values is not None:  # the block's own points' values, as its starts
         model_values = model_values.take(np.arange(len(model_values.values))[start:stop])
     points = start + np.arange(len(x0))  # global indices: they key the sensing noise
     if marginal:  # k copies, each start moved, beside the starts in the same batch
-        scale = system.to_internal(grid_scale(bench.grid, system.initial_names))
+        scale = system.to_internal(grid_scale(benchmark.grid, system.initial_names))
         x0 = np.concatenate([x0, *(perturbed(x0, scale, points, k) for k in range(marginal))])
         points = np.tile(points, marginal + 1)  # a moved start senses its own start's noise
         if model_values is not None:
             model_values = model_values.take(
                 np.tile(np.arange(len(model_values.values)), marginal + 1)
             )
-    controller = bench.build_controllers()[label]
+    controller = benchmark.build_controllers()[label]
     if total_points is None:  # this batch's own samples, each copy adding its budget
         simulations, budget = len(x0), record_mb * (marginal + 1)
     else:  # the whole sweep's, whatever the block and its copies: the blocks merge into it
         simulations, budget = total_points, record_mb
     episode = Episode.from_benchmark(
-        bench, system, label, simulations=simulations, record_mb=budget
+        benchmark, system, label, simulations=simulations, record_mb=budget
     )
     r = run_episode(
         system,
@@ -135,13 +135,13 @@ def check_memory(points: int, controllers: int, record_mb: float) -> None:
         )
 
 
-def marginal_points(system: System, bench: Benchmark, records: dict) -> dict | None:
+def marginal_points(system: System, benchmark: Benchmark, records: dict) -> dict | None:
     """How many points' outcomes hinge on the last bits, and their initial states (file
-    units); None where the sweep did not check (nsa.marginal)."""
+    units); None where the sweep did not check (nsa.run.marginal)."""
     if "marginal" not in records:
         return None
     where = np.flatnonzero(records["marginal"])
-    initial = system.to_display(bench.initial_states(system)[where])
+    initial = system.to_display(benchmark.initial_states(system)[where])
     return {
         "n": int(where.size),
         "components": list(system.initial_names),
@@ -150,15 +150,15 @@ def marginal_points(system: System, bench: Benchmark, records: dict) -> dict | N
 
 
 def summarize_sweep(
-    system: System, bench: Benchmark, rollouts: dict[str, Rollout], benchmark_file: Path | None
+    system: System, benchmark: Benchmark, rollouts: dict[str, Rollout], benchmark_file: Path | None
 ) -> dict:
-    target = bench.target_state(system)
+    target = benchmark.target_state(system)
     measures = [m.name for m in system.measures]
-    controllers = bench.build_controllers()
+    controllers = benchmark.build_controllers()
     summaries = {}
     ceiling, reached = ceilings.of_sweep(
         system,
-        bench,
+        benchmark,
         benchmark_file,
         {label: r.records["converged"] for label, r in rollouts.items()},
     )
@@ -166,10 +166,10 @@ def summarize_sweep(
         s = summarize(r.records, measures)
         s["type"] = controllers[label].name
         s["gains"] = controllers[label].params()
-        if "sweep" in bench.controllers[label]:  # a setting a gain sweep expanded
-            s["sweep"] = bench.controllers[label]["sweep"]
+        if "sweep" in benchmark.controllers[label]:  # a setting a gain sweep expanded
+            s["sweep"] = benchmark.controllers[label]["sweep"]
         s["null_line_distance"] = null_line_distance(system, target, r.records["final_state"])
-        s["marginal"] = marginal_points(system, bench, r.records)
+        s["marginal"] = marginal_points(system, benchmark, r.records)
         if reached is not None:
             s["share_of_ceiling"] = ceilings.share(r.records["converged"], reached)
         if r.error is not None:  # only where it failed: earlier summaries stay as they were
@@ -178,8 +178,8 @@ def summarize_sweep(
     return {
         "system": system.name,
         "system_ref": system_ref(system),
-        "grid": bench.grid.to_json(),
-        "benchmark": bench.to_json(),
+        "grid": benchmark.grid.to_json(),
+        "benchmark": benchmark.to_json(),
         "units": {m.name: m.unit for m in system.measures},
         "controllers": summaries,
         **({} if ceiling is None else {"ceiling": ceiling}),
@@ -202,7 +202,7 @@ def summarize_sweep(
 
 def sweep(
     system: System,
-    bench: Benchmark,
+    benchmark: Benchmark,
     *,
     benchmark_file: Path | None = None,
     threads: int = 0,
@@ -210,7 +210,7 @@ def sweep(
     progress: bool = True,
     marginal: int = 0,
 ) -> tuple[dict, np.ndarray, dict[str, Rollout]]:
-    """Run every controller of `bench` over its grid on `system` (as `bench.make_system`
+    """Run every controller of `benchmark` over its grid on `system` (as `benchmark.make_system`
     makes it: its model with the benchmark's parameters and limits): the summary, the
     initial states (file units) and the rollouts by controller label; `marginal` as in
     run_controller."""
@@ -218,17 +218,17 @@ def sweep(
     rollouts = {
         label: run_controller(
             system,
-            bench,
+            benchmark,
             label,
             threads=threads,
             record_mb=record_mb,
             progress=progress,
             marginal=marginal,
         )
-        for label in bench.controllers
+        for label in benchmark.controllers
     }
     return (
-        summarize_sweep(system, bench, rollouts, benchmark_file),
-        system.to_display(bench.initial_states(system)),
+        summarize_sweep(system, benchmark, rollouts, benchmark_file),
+        system.to_display(benchmark.initial_states(system)),
         rollouts,
     )

@@ -7,7 +7,7 @@ measure (System.rate_names: a vehicle's DVL speeds and gyro rate), read at every
 Convergence is always judged on the true state. Values are in the benchmark file's units
 (s; noise in the state's or the rate's units, degrees for angles and deg/s for turn rates).
 
-`Sensing` holds these settings; `Measurement` applies them in the closed loop (nsa.rollout),
+`Sensing` holds these settings; `Measurement` applies them in the closed loop (nsa.run.rollout),
 with noise from `point_normals`, a counter-based generator keyed by each start's global
 index, so that a start senses the same noise whatever batch or chunk it runs in.
 """
@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from nsa.errors import SensingError
+from nsa.core.errors import SensingError
 
 if TYPE_CHECKING:  # no MuJoCo for the settings alone
     from nsa.systems import Observation, System

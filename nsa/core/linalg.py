@@ -1,7 +1,7 @@
 """The per-point linear algebra that the control laws, the plants and the runner share,
-written once per point and compiled: below all of them, it imports only nsa.compiled.
+written once per point and compiled: below all of them, it imports only nsa.core.compiled.
 
-The matrix functions here are `kernel`s (nsa.compiled): the body is the maths for one
+The matrix functions here are `kernel`s (nsa.core.compiled): the body is the maths for one
 point, and the one definition serves one point, a batch (`.batch`) and other compiled
 code; the scalar and vector helpers (`wrap_angle`, `inner`, `matvec`) are compiled
 functions the kernels call. They write their results into arrays they are given and keep
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from nsa.compiled import jit, kernel, scratch
+from nsa.core.compiled import jit, kernel, scratch
 
 EPS = float(np.finfo(float).eps)  # a constant to the compiled code
 

@@ -14,7 +14,7 @@ import threading
 import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
-from nsa.errors import UsageError
+from nsa.core.errors import UsageError
 
 
 def exit_with_parent(parent: int, poll: float = 0.5) -> None:

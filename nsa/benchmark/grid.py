@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.errors import GridError, check_keys
+from nsa.core.errors import GridError, check_keys
 
 
 @dataclass(frozen=True)

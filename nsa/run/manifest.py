@@ -13,9 +13,9 @@ import json
 import shlex
 from pathlib import Path
 
-from nsa.chunks import Chunk
-from nsa.errors import UsageError
-from nsa.results import write_atomic
+from nsa.core.errors import UsageError
+from nsa.run.chunks import Chunk
+from nsa.run.results import write_atomic
 
 NAME = "manifest.json"
 PENDING, DONE, FAILED = "pending", "done", "failed"

@@ -198,7 +198,7 @@ def state_histories(
 
 def convergence_against(path: Path, name: str, lines: dict[str, tuple], title: str) -> None:
     """Convergence rate [%] against a swept value, one line per controller (lines: label ->
-    (values, rates, counts, median Delta or None), see nsa.groups)."""
+    (values, rates, counts, median Delta or None), see nsa.outputs.groups)."""
     fig, ax = plt.subplots(figsize=(6.0, 4.2), dpi=110)
     for label, (values, rates, *_) in lines.items():
         ax.plot(values, 100 * np.asarray(rates), marker="o", label=label)

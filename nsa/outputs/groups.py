@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa import results
-from nsa.errors import UsageError
-from nsa.spec import benchmark_from_dict
+from nsa.benchmark import benchmark_from_dict
+from nsa.core.errors import UsageError
+from nsa.run import results
 from nsa.systems import get_system
 
 
@@ -35,10 +35,10 @@ def convergence_by(out: Path, summary: dict, name: str) -> dict[str, tuple]:
     if name in comps:
         if summary["benchmark"]["grid"]["samples"] is not None:
             raise UsageError(f"--by {name}: random samples have no values to group by")
-        bench = benchmark_from_dict(summary["benchmark"], "summary.json")
+        benchmark = benchmark_from_dict(summary["benchmark"], "summary.json")
         system = get_system(summary["system_ref"])()
-        names = bench.grid_names(system)
-        column = bench.grid.points(names)[:, names.index(name)]
+        names = benchmark.grid_names(system)
+        column = benchmark.grid.points(names)[:, names.index(name)]
         points = results.read_points(out)["controllers"]
         lines = {}
         for label in summary["controllers"]:

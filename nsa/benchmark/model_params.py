@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsa.errors import SpecError, check_keys
-from nsa.gl import import_mujoco
+from nsa.core.errors import SpecError, check_keys
+from nsa.core.gl import import_mujoco
 
 mujoco = import_mujoco()
 

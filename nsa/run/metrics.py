@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from nsa.compiled import jit
+from nsa.core.compiled import jit
 
 if TYPE_CHECKING:
     from nsa.systems import System

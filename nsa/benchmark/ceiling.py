@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa.errors import SpecError
-from nsa.provenance import model_sha256
+from nsa.core.errors import SpecError
+from nsa.core.provenance import model_sha256
 
 # The fields of a benchmark that decide which of its starts are reachable.
 TASK_FIELDS = ("system", "horizon", "target", "tolerance", "sensing", "limits", "parameters")
@@ -29,17 +29,17 @@ TASK_FIELDS += ("model",)
 MATCH = 1e-6  # a start of the sweep is the ceiling's within this, relative to the grid's scale
 
 
-def task_sha256(system, bench) -> str:
+def task_sha256(system, benchmark) -> str:
     """The sha256 of what decides which starts are reachable: the benchmark's task, less
     its grid, and the model."""
-    task = {k: v for k, v in bench.to_json().items() if k in TASK_FIELDS}
+    task = {k: v for k, v in benchmark.to_json().items() if k in TASK_FIELDS}
     task["model_sha256"] = None if system.source is None else model_sha256(system.source)
     return hashlib.sha256(json.dumps(task, sort_keys=True).encode()).hexdigest()
 
 
-def command(system, bench) -> str:
+def command(system, benchmark) -> str:
     """The command that plans the ceiling of a built-in benchmark."""
-    return f"python -m nsa.reachability {system.name} {bench.name} --study"
+    return f"python -m nsa.reachability {system.name} {benchmark.name} --study"
 
 
 def read(path: Path) -> dict:
@@ -57,7 +57,7 @@ def read(path: Path) -> dict:
 
 
 def for_sweep(
-    system, bench, path: Path, starts: np.ndarray, converged: dict[str, np.ndarray]
+    system, benchmark, path: Path, starts: np.ndarray, converged: dict[str, np.ndarray]
 ) -> tuple[dict, np.ndarray]:
     """The ceiling over a sweep's `starts` (B, n + setup, file units), with the controllers'
     `converged` flags (B,) by label: what the summary's `ceiling` holds, and which starts
@@ -75,7 +75,7 @@ def for_sweep(
     n = int(found.sum())
     summary = {
         "file": Path(path).name,
-        "current": data["task_sha256"] == task_sha256(system, bench),
+        "current": data["task_sha256"] == task_sha256(system, benchmark),
         "planner": data["planner"],
         "n": n,
         "uncovered": int(len(starts) - n),  # starts the file has no plan for
@@ -90,20 +90,20 @@ def for_sweep(
 
 
 def of_sweep(
-    system, bench, benchmark_file: Path | None, converged: dict[str, np.ndarray]
+    system, benchmark, benchmark_file: Path | None, converged: dict[str, np.ndarray]
 ) -> tuple[dict | None, np.ndarray | None]:
     """What a sweep's summary says of the ceiling its benchmark file names, with the
     controllers' `converged` flags (B,) by label, and which starts it reaches (B,) where
     the shares apply: None for a benchmark without one; a ceiling named and not planned
     yet is said (`missing`: the command that plans it), not fatal; one planned for
     another task or model gives no shares."""
-    if bench.ceiling is None or benchmark_file is None:
+    if benchmark.ceiling is None or benchmark_file is None:
         return None, None
-    path = Path(benchmark_file).parent / bench.ceiling
+    path = Path(benchmark_file).parent / benchmark.ceiling
     if not path.exists():
-        return {"file": path.name, "missing": command(system, bench)}, None
-    starts = system.to_display(bench.initial_states(system))
-    summary, reached = for_sweep(system, bench, path, starts, converged)
+        return {"file": path.name, "missing": command(system, benchmark)}, None
+    starts = system.to_display(benchmark.initial_states(system))
+    summary, reached = for_sweep(system, benchmark, path, starts, converged)
     return summary, reached if summary["current"] else None
 
 

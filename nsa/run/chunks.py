@@ -69,7 +69,7 @@ def _fault(folder: Path, chunk: Chunk, kind: str) -> bool:
 def run_chunk(task: dict) -> str:
     """Run one chunk (task: chunk, system, benchmark JSON, model_file, threads, record_mb,
     total_points, folder, fingerprint, marginal) and write its result file; its id."""
-    from nsa.sweep import run_block  # MuJoCo is loaded in the worker, when it works
+    from nsa.run.sweep import run_block  # MuJoCo is loaded in the worker, when it works
 
     chunk = Chunk(**task["chunk"])
     folder = Path(task["folder"])
@@ -114,7 +114,7 @@ def run_chunk(task: dict) -> str:
 def read_chunk(folder: Path, chunk: Chunk, fingerprint: str):
     """The chunk's Rollout from its file, or None if there is none, or it is truncated,
     corrupt, or from another chunk or sweep."""
-    from nsa.rollout import Rollout
+    from nsa.run.rollout import Rollout
 
     path = chunk_path(folder, chunk)
     if not path.exists():

@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from nsa import chunks as chunks_mod
-from nsa import provenance
-from nsa.backends import Backend
-from nsa.manifest import DONE, FAILED, PENDING, Manifest
-from nsa.rollout import Rollout, concatenate
-from nsa.spec import Benchmark
-from nsa.sweep import summarize_sweep
+from nsa.benchmark import Benchmark
+from nsa.core import provenance
+from nsa.run import chunks as chunks_mod
+from nsa.run.backends import Backend
+from nsa.run.manifest import DONE, FAILED, PENDING, Manifest
+from nsa.run.rollout import Rollout, concatenate
+from nsa.run.sweep import summarize_sweep
 from nsa.systems import System, system_ref
 
 DEFAULT_CHUNK_SIZE = 4096  # points per chunk: a few MB of state and records per batch
@@ -39,11 +39,11 @@ class Outcome:
     stats: dict[str, int] = field(default_factory=dict)
 
 
-def identity(system: System, bench: Benchmark, record_mb: float, marginal: int = 0) -> dict:
+def identity(system: System, benchmark: Benchmark, record_mb: float, marginal: int = 0) -> dict:
     """What makes a sweep this sweep: its chunks' results depend on these and only these."""
     return {
         "system": system_ref(system),
-        "benchmark": bench.to_json(),
+        "benchmark": benchmark.to_json(),
         "model_sha256": None if system.source is None else provenance.model_sha256(system.source),
         "record_mb": record_mb,
         "marginal": marginal,
@@ -52,7 +52,7 @@ def identity(system: System, bench: Benchmark, record_mb: float, marginal: int =
 
 def run(
     system: System,
-    bench: Benchmark,
+    benchmark: Benchmark,
     out: Path,
     backend: Backend,
     *,
@@ -67,16 +67,18 @@ def run(
     marginal: int = 0,
 ) -> Outcome:
     provenance.git_commit()  # the commit of the code that runs: read before it runs
-    ident = identity(system, bench, record_mb, marginal)
+    ident = identity(system, benchmark, record_mb, marginal)
     folder = Path(out) / "chunks"
     folder.mkdir(parents=True, exist_ok=True)
-    initial = bench.initial_states(system)
+    initial = benchmark.initial_states(system)
     if resume:
         manifest = Manifest.load(out, ident)  # a UsageError if it is another sweep's
     else:
         for old in folder.glob("*.npz"):  # a fresh sweep reuses nothing of an earlier one
             old.unlink()
-        plan = chunks_mod.plan(bench.controllers, len(initial), chunk_size, bench.sensing.seed)
+        plan = chunks_mod.plan(
+            benchmark.controllers, len(initial), chunk_size, benchmark.sensing.seed
+        )
         manifest = Manifest(out, ident, command, plan)
     stats = {"stale_removed": len(chunks_mod.remove_stale(folder))}
 
@@ -98,7 +100,7 @@ def run(
     todo = [c for c in manifest.chunks if c.id not in parts]
     task = {
         "system": system_ref(system),
-        "benchmark": bench.to_json(),
+        "benchmark": benchmark.to_json(),
         "model_file": model_file,
         "threads": (0 if backend.in_process else 1) if threads is None else threads,
         "record_mb": record_mb,
@@ -112,7 +114,7 @@ def run(
     failed = {c.id: manifest.state[c.id]["error"] for c in todo if c.id not in parts}
 
     rollouts = {}
-    for label in bench.controllers:
+    for label in benchmark.controllers:
         mine = [c for c in manifest.chunks if c.label == label]
         if all(c.id in parts for c in mine):
             rollouts[label] = concatenate(
@@ -120,7 +122,7 @@ def run(
             )
     summary = None
     if rollouts:
-        summary = summarize_sweep(system, bench, rollouts, benchmark_file)
+        summary = summarize_sweep(system, benchmark, rollouts, benchmark_file)
     stats.update(chunks=len(manifest.chunks), failed=len(failed))
     return Outcome(summary, system.to_display(initial), rollouts, failed, stats)
 

@@ -12,7 +12,7 @@ kept as it was at that moment, so its records judge that moment.
 What an episode is (target, tolerances, sensing, limiting, its steps and the steps it
 records) is one value, an `Episode`, built from a benchmark (`Episode.from_benchmark`) or
 directly; `run_episode` runs it from a batch of starts, `rollout` is the same run from
-keyword arguments. The lanes (nsa.lanes) and the merge of their parts (`concatenate`)
+keyword arguments. The lanes (nsa.run.lanes) and the merge of their parts (`concatenate`)
 are around the loop; `_closed_loop` is the loop itself.
 """
 
@@ -30,19 +30,19 @@ from typing import TYPE_CHECKING
 import numpy as np
 from tqdm import tqdm
 
-from nsa.actuators import ForceEnvelope
+from nsa.benchmark.model_params import ModelValues
+from nsa.benchmark.sensing import Measurement, Sensing
 from nsa.control import BaseController, InputLimits
-from nsa.gl import import_mujoco
-from nsa.lanes import default_lanes
-from nsa.limits import LIMITING, at_bound, limit_command
-from nsa.linalg import bmv
-from nsa.metrics import Tracker
-from nsa.model_params import ModelValues
-from nsa.sensing import Measurement, Sensing
+from nsa.control.limits import LIMITING, at_bound, limit_command
+from nsa.core.gl import import_mujoco
+from nsa.core.linalg import bmv
+from nsa.run.lanes import default_lanes
+from nsa.run.metrics import Tracker
 from nsa.systems import System
+from nsa.systems.actuators import ForceEnvelope
 
 if TYPE_CHECKING:
-    from nsa.spec import Benchmark
+    from nsa.benchmark import Benchmark
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL
 
@@ -72,7 +72,7 @@ class Rollout:
 
 def concatenate(parts: list[Rollout]) -> Rollout:
     """The rollouts of consecutive blocks of starts, in start order, as one: a rollout's
-    lanes, or a sweep's chunks (nsa.scale). A record that some blocks lack (a controller
+    lanes, or a sweep's chunks (nsa.run.scale). A record that some blocks lack (a controller
     event raised in some block only) counts zero steps in the others."""
     keys = list(dict.fromkeys(k for r in parts for k in r.records))
     records = {
@@ -126,7 +126,7 @@ class Episode:
     """What one run of a controller is, the same for every start: the error driven to
     `target` (the state, internal units) and judged by `tolerance` (one per error
     measure), the controller seeing through `sensing` and its commands brought into the
-    actuators' ranges by `limiting` (one of LIMITING, see nsa.limits.limit_command), for
+    actuators' ranges by `limiting` (one of LIMITING, see nsa.control.limits.limit_command), for
     `steps` physics steps, the states recorded at the steps `sampled` (increasing, ending
     at `steps`; see sampled_steps)."""
 
@@ -162,7 +162,7 @@ class Episode:
     @classmethod
     def from_benchmark(
         cls,
-        bench: Benchmark,
+        benchmark: Benchmark,
         system: System,
         label: str,
         *,
@@ -170,14 +170,14 @@ class Episode:
         record_samples: int = RECORD_SAMPLES,
         record_mb: float = RECORD_MB,
     ) -> Episode:
-        """Controller `label`'s episode of `bench` on `system` (bench.make_system): its
+        """Controller `label`'s episode of `benchmark` on `system` (benchmark.make_system): its
         target, tolerances, sensing, limiting and horizon, the states sampled as those of
         `simulations` simulations under record_samples and record_mb (sampled_steps)."""
-        target, tolerance = bench.target_state(system), bench.tolerances(system)
-        limiting = bench.limiting(label)
-        steps = episode_steps(bench.horizon, system.dt)
+        target, tolerance = benchmark.target_state(system), benchmark.tolerances(system)
+        limiting = benchmark.limiting(label)
+        steps = episode_steps(benchmark.horizon, system.dt)
         sampled = sampled_steps(steps, simulations, system.n, record_samples, record_mb)
-        return cls(target, tolerance, steps, sampled, bench.sensing, limiting)
+        return cls(target, tolerance, steps, sampled, benchmark.sensing, limiting)
 
 
 Observer = Callable[[int, mujoco.batch.Batch, np.ndarray], None]
@@ -208,7 +208,7 @@ def rollout(
     recorded at most `record_samples` per simulation and at most `record_mb` megabytes in
     all, whichever is coarser (sampled_steps). Commands beyond the actuators' ranges are
     scaled down (`limiting="scale"`) or clipped per actuator (`"clip"`), as
-    nsa.limits.limit_command says. The other arguments are run_episode's."""
+    nsa.control.limits.limit_command says. The other arguments are run_episode's."""
     # checked in the order they always have been; run_episode checks the starts again
     steps = episode_steps(horizon, system.dt)
     if limiting not in LIMITING:
@@ -254,13 +254,13 @@ def run_episode(
     alone between steps; lanes overlap one lane's numpy with another's physics
     (Batch.step releases the GIL). Each simulation is independent of the others, so the
     outcome is the same whatever the lanes (tests/test_rollout.py). By default (None)
-    `nsa.lanes.default_lanes` picks them; an `observer` needs the one Batch, so it runs
+    `nsa.run.lanes.default_lanes` picks them; an `observer` needs the one Batch, so it runs
     one lane.
 
     `observer(k, batch, diverged)`, if given, sees the batch after every step k (k = 0
     before the first) and which simulations have diverged by then, e.g. to render frames.
     `points` (B,): the global index of each start in its sweep (default 0 to B - 1),
-    which keys its sensor noise (nsa.sensing.Measurement): a start run twice with one
+    which keys its sensor noise (nsa.benchmark.sensing.Measurement): a start run twice with one
     index senses the same noise. `model_values`: per-simulation model parameters (one row
     per start), written into the Batch with Batch.expand; each lane takes its own starts'
     rows.

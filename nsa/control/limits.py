@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from nsa.compiled import jit
-from nsa.linalg import bmv, pinv_mv
+from nsa.core.compiled import jit
+from nsa.core.linalg import bmv, pinv_mv
 
 # How the runner brings a command into the actuators' ranges (limit_command): scaled down
 # (its feed-forward kept where that fits), or clipped per actuator.

@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from nsa.compiled import jit
-from nsa.gl import import_mujoco
-from nsa.limits import at_bound
+from nsa.control.limits import at_bound
+from nsa.core.compiled import jit
+from nsa.core.gl import import_mujoco
 
 mujoco = import_mujoco()
 
