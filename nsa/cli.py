@@ -9,6 +9,7 @@ import tomllib
 from pathlib import Path
 
 from nsa.benchmark import Benchmark, benchmark_path, load_benchmark
+from nsa.benchmark.controllers import ControllerEntry
 from nsa.benchmark.grid import Axis
 from nsa.benchmark.sensing import Sensing
 from nsa.control import controller_class
@@ -128,8 +129,8 @@ def gain_value(text: str):
         raise UsageError(f"--gain: not a number, boolean or list: {text!r}") from None
 
 
-def plugin_controllers(args: argparse.Namespace) -> dict[str, dict]:
-    """{label: settings} of the --controller given, or {} without one."""
+def plugin_controllers(args: argparse.Namespace) -> dict[str, ControllerEntry]:
+    """{label: entry} of the --controller given, or {} without one."""
     plugin = getattr(args, "plugin", None)
     if plugin is None:
         if getattr(args, "gains", None) is not None or getattr(args, "gain", []):
@@ -146,7 +147,8 @@ def plugin_controllers(args: argparse.Namespace) -> dict[str, dict]:
     settings.update(assignments(args.gain, "--gain", gain_value))
     settings.pop("type", None)  # the type is the --controller path
     # a plug-in runs under its `name` (by default its class name, lower case)
-    return {controller_class(plugin).name: {"type": plugin, **settings}}
+    label = controller_class(plugin).name
+    return {label: ControllerEntry.parse(label, {**settings, "type": plugin})}
 
 
 def configure(args: argparse.Namespace) -> tuple[System, Benchmark, Path]:

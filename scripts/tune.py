@@ -112,10 +112,6 @@ def midpoint_grid(components: dict, keep: list[str]) -> Grid:
     return Grid(out)
 
 
-def _gains(settings: dict) -> dict:
-    return {k: v for k, v in settings.items() if k not in ("type", "limiting")}
-
-
 def _fmt_gains(gains: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in gains.items()) or "(no gains)"
 
@@ -127,14 +123,14 @@ def adoption(label: str, entry: dict, adopted: dict, default: Benchmark) -> str:
     chosen = entry["chosen"]["gains"]
     if label not in adopted:
         return f"- {label}: not in the benchmark file; the tuning's pick is {_fmt_gains(chosen)}."
-    have = _gains(adopted[label])
+    have = adopted[label].gains
     if have == chosen:
         return f"- {label}: the tuning's pick ({_fmt_gains(chosen)}) is the benchmark file's."
     kind = entry["type"]
     published = [
         lab
-        for lab, st in default.controllers.items()
-        if st.get("type", lab) == kind and _gains(st) == have
+        for lab, entry in default.controllers.items()
+        if entry.kind(lab) == kind and entry.gains == have
     ]
     why = (
         f"the gains of the system's default benchmark ({default.name}.toml, [controllers."
@@ -151,7 +147,7 @@ def adoption(label: str, entry: dict, adopted: dict, default: Benchmark) -> str:
 
 def markdown(report: dict, adopted: dict, default: Benchmark) -> str:
     """tuning.md from a tuning.json `report` and the benchmark file's controllers
-    `adopted` (label -> settings): the candidates' table, the tuning's pick of each
+    `adopted` (label -> ControllerEntry): the candidates' table, the tuning's pick of each
     controller in bold, and which picks the benchmark file adopted."""
     system, benchmark = report["system"], report["benchmark"]
     cmd = f"python scripts/tune.py --system {system} --benchmark {benchmark}"
@@ -264,19 +260,19 @@ def main() -> None:
     if only:
         report["controllers"] = json.loads((out / "tuning.json").read_text())["controllers"]
         report["only_rerun"] = only
-    for label, settings in benchmark.controllers.items():
+    for label, entry in benchmark.controllers.items():
         if only and label not in only:
             continue
-        kind = settings.get("type", label)
+        kind = entry.kind(label)
         rows = []
-        for i, gains in enumerate(candidates(cls.name, kind, settings)):
+        for i, gains in enumerate(candidates(cls.name, kind, entry.gains)):
             t0 = time.perf_counter()
-            b = replace(benchmark, grid=grid, controllers={label: gains})
+            b = replace(benchmark, grid=grid, controllers={label: replace(entry, gains=gains)})
             r = run_block(cls.name, b.to_json(), label, threads=args.threads)
             s = summarize(r.records, measures)
             rows.append(
                 {
-                    "gains": {k: v for k, v in gains.items() if k != "type"},
+                    "gains": gains,
                     "converged": s["converged"],
                     "n": s["n"],
                     "t50": s["time_to_converge"]["median"],

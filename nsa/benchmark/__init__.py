@@ -3,22 +3,21 @@
 A file names the benchmark (`name`, `description`, `tags`, the reduced `ci_size` of its CI
 regression), the target, the grid of initial states, the horizon, the tolerances of the
 error measures, the sensing, and labelled controller settings: `[controllers.LABEL]` with a
-`type` (default: the label itself) and its gains, so that two settings of one controller
-can run side by side; `[parameters]` holds the system's own settings (System.parameters).
+`type` (default: the label itself), its gains and how the runner limits its commands, so
+that two settings of one controller can run side by side (nsa.benchmark.controllers);
+`[parameters]` holds the system's own settings (System.parameters).
 
 Sweeps beyond the initial states: `[model.NAME]` tables sweep MjModel fields per simulation
 (nsa.benchmark.model_params: `field`, `elements`, `column`, and `scale` or `value`, a number or
 {min, max, num}); they are grid axes after the state's, so every initial state runs under
 every value. A controller gain given as {min, max, num} expands into labelled settings,
-one per value, labelled `LABEL_GAINVALUE` (e.g. `nsa_kN2.1`), each remembering in `sweep`
-what it was swept from; results group by any swept name (`python -m nsa.report DIR --by`).
+one per value (nsa.benchmark.controllers).
 Values are in the file units (angles in degrees); the system converts them. A system has
 one benchmark tagged `default`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -26,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa.benchmark.grid import Axis, Grid
+from nsa.benchmark.controllers import ControllerEntry, parse_controllers
+from nsa.benchmark.grid import Axis, Grid, component
 from nsa.benchmark.model_params import ModelParam, ModelValues, check_values
 from nsa.benchmark.sensing import Sensing
-from nsa.control import BaseController, controller_class
-from nsa.control.limits import LIMITING
+from nsa.control import BaseController
 from nsa.core.errors import BenchmarkError, ControllerError, GridError, SpecError, check_keys
 from nsa.systems import System
 
@@ -64,7 +63,7 @@ class Benchmark:
     target: dict[str, float]
     grid: Grid
     tolerance: dict[str, float]
-    controllers: dict[str, dict] = field(default_factory=dict)  # label -> {type, gains}
+    controllers: dict[str, ControllerEntry] = field(default_factory=dict)  # by label
     sensing: Sensing = Sensing()
     name: str = "default"
     description: str = ""
@@ -126,8 +125,6 @@ class Benchmark:
         if self.ci_size is not None and self.ci_size < 1:
             raise SpecError(f"ci_size must be at least 1, got {self.ci_size}")
         self.sensing.validate(system.state_names, system.dt, system.rate_names)
-        for label in self.controllers:
-            self.limiting(label)
         system.check_state(self.target_state(system)[None], "target")
         system.check_state(self.initial_states(system), "initial state")
         for label, controller in self.build_controllers().items():
@@ -168,35 +165,11 @@ class Benchmark:
         registered name or a plug-in's import path, `package.module:Class`."""
         if not self.controllers:
             raise ControllerError("the benchmark has no controllers")
-        out = {}
-        for label, settings in self.controllers.items():
-            gains = dict(settings)
-            kind = gains.pop("type", label)
-            gains.pop("limiting", None)  # the runner's, see `limiting`
-            gains.pop("sweep", None)  # what a swept setting came from, for the results
-            try:
-                cls = controller_class(str(kind))
-            except ControllerError as err:
-                raise ControllerError(f"controller {label}: {err}") from None
-            if dataclasses.is_dataclass(cls):  # a misspelt gain must not fall to its default
-                names = [f.name for f in dataclasses.fields(cls)] + ["type", "limiting"]
-                check_keys(gains, names, f"controller {label}", ControllerError)
-            try:
-                out[label] = cls(**gains)
-            except TypeError as err:
-                raise ControllerError(f"controller {label}: {err}") from None
-            except ValueError as err:
-                raise ControllerError(f"controller {label}: {err}") from None
-        return out
+        return {label: entry.build(label) for label, entry in self.controllers.items()}
 
     def limiting(self, label: str) -> str:
         """How the runner limits controller `label`'s commands: "scale" (default), "clip"."""
-        mode = self.controllers[label].get("limiting", "scale")
-        if mode not in LIMITING:
-            raise ControllerError(
-                f"controller {label}: limiting must be one of {', '.join(LIMITING)}, got {mode!r}"
-            )
-        return mode
+        return self.controllers[label].limiting_mode
 
     def to_json(self) -> dict:
         return {
@@ -209,7 +182,7 @@ class Benchmark:
             "target": self.target,
             "grid": self.grid.to_json(),
             "tolerance": self.tolerance,
-            "controllers": self.controllers,
+            "controllers": {k: v.to_json() for k, v in self.controllers.items()},
             "sensing": self.sensing.to_json(),
             "limits": self.limits,
             "parameters": self.parameters,
@@ -228,7 +201,7 @@ class Benchmark:
         horizon: float | None = None,
         tolerance: dict[str, float] | None = None,
         sensing: Sensing | None = None,
-        extra_controllers: dict[str, dict] | None = None,
+        extra_controllers: dict[str, ControllerEntry] | None = None,
     ) -> Benchmark:
         comps = dict(self.grid.components)
         if size is not None:
@@ -255,12 +228,12 @@ class Benchmark:
                     f"this benchmark has {', '.join(self.controllers)}"
                 )
             chosen = {c: self.controllers[c] for c in controllers}
-        for label, settings in (extra_controllers or {}).items():  # e.g. a plug-in's
+        for label, entry in (extra_controllers or {}).items():  # e.g. a plug-in's
             if label in chosen:
                 raise ControllerError(
                     f"controller label {label!r} is taken; the benchmark has {', '.join(chosen)}"
                 )
-            chosen = {**chosen, label: settings}
+            chosen = {**chosen, label: entry}
         tol = dict(self.tolerance)
         for name, value in (tolerance or {}).items():
             if name not in tol:
@@ -282,58 +255,6 @@ def _check_given(given: dict, names, where: str) -> None:
         raise SpecError(
             f"{where} must give every one of {', '.join(names)}; missing {', '.join(missing)}"
         )
-
-
-def _number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _component(name: str, value) -> float | Axis:
-    """A grid component: a number, or an axis {min, max, num} with a whole num."""
-    if isinstance(value, dict):
-        check_keys(value, ("min", "max", "num"), f"grid axis {name}", GridError)
-        missing = [k for k in ("min", "max", "num") if k not in value]
-        if missing:
-            raise GridError(
-                f"grid axis {name} needs min, max and num; missing {', '.join(missing)}"
-            )
-        if not (_number(value["min"]) and _number(value["max"])):
-            raise GridError(
-                f"grid axis {name}: min and max must be numbers, got "
-                f"{value['min']!r} and {value['max']!r}"
-            )
-        num = value["num"]
-        if not isinstance(num, int) or isinstance(num, bool):
-            raise GridError(f"grid axis {name}: num must be a whole number, got {num!r}")
-        try:
-            return Axis(float(value["min"]), float(value["max"]), num)
-        except GridError as err:
-            raise GridError(f"grid axis {name}: {err}") from None
-    if _number(value):
-        return float(value)
-    raise GridError(f"grid component {name} must be a number or {{min, max, num}}, got {value!r}")
-
-
-def _swept_controllers(controllers: dict, source: str) -> dict[str, dict]:
-    """The labelled settings with every gain given as {min, max, num} expanded: one label
-    per combination, `LABEL_GAINVALUE...`, whose `sweep` names its origin and values."""
-    out = {}
-    for label, settings in controllers.items():
-        settings = dict(settings)
-        axes = {k: v for k, v in settings.items() if isinstance(v, dict) and k != "sweep"}
-        if not axes:
-            out[label] = settings
-            continue
-        values = {k: _component(f"controllers.{label}.{k}", v) for k, v in axes.items()}
-        grid = Grid(values)
-        for row in grid.points(tuple(values)):
-            gains = dict(zip(values, (float(v) for v in row)))
-            name = label + "".join(f"_{k}{v:g}" for k, v in gains.items())
-            if name in out or name in controllers:
-                raise SpecError(f"{source}: swept controller label {name!r} is taken")
-            # the type defaults to the label: the original one, not the expanded one
-            out[name] = {"type": label, **settings, **gains, "sweep": {"of": label, **gains}}
-    return out
 
 
 def _model(data: dict, source: str) -> tuple[dict[str, ModelParam], dict]:
@@ -400,9 +321,9 @@ def benchmark_from_dict(data: dict, source: str) -> Benchmark:
             ci_size=_whole(data.get("ci_size"), "ci_size", source),
             horizon=float(data["horizon"]),
             target={k: float(v) for k, v in data["target"].items()},
-            grid=Grid({k: _component(k, v) for k, v in initial.items()}, samples, seed),
+            grid=Grid({k: component(k, v) for k, v in initial.items()}, samples, seed),
             tolerance={k: float(v) for k, v in data["tolerance"].items()},
-            controllers=_swept_controllers(data["controllers"], source),
+            controllers=parse_controllers(data["controllers"], source),
             sensing=_sensing(data.get("sensing", {}), source),
             limits=dict(data.get("limits", {})),
             parameters=dict(data.get("parameters", {})),

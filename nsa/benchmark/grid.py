@@ -105,3 +105,34 @@ class Grid:
             for k, v in self.components.items()
         }
         return {"components": comps, "samples": self.samples, "seed": self.seed}
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def component(name: str, value) -> float | Axis:
+    """A grid component as a file gives it: a number, or an axis {min, max, num} with a
+    whole num; GridError, naming it, says what is wrong."""
+    if isinstance(value, dict):
+        check_keys(value, ("min", "max", "num"), f"grid axis {name}", GridError)
+        missing = [k for k in ("min", "max", "num") if k not in value]
+        if missing:
+            raise GridError(
+                f"grid axis {name} needs min, max and num; missing {', '.join(missing)}"
+            )
+        if not (_number(value["min"]) and _number(value["max"])):
+            raise GridError(
+                f"grid axis {name}: min and max must be numbers, got "
+                f"{value['min']!r} and {value['max']!r}"
+            )
+        num = value["num"]
+        if not isinstance(num, int) or isinstance(num, bool):
+            raise GridError(f"grid axis {name}: num must be a whole number, got {num!r}")
+        try:
+            return Axis(float(value["min"]), float(value["max"]), num)
+        except GridError as err:
+            raise GridError(f"grid axis {name}: {err}") from None
+    if _number(value):
+        return float(value)
+    raise GridError(f"grid component {name} must be a number or {{min, max, num}}, got {value!r}")

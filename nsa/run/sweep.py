@@ -166,8 +166,9 @@ def summarize_sweep(
         s = summarize(r.records, measures)
         s["type"] = controllers[label].name
         s["gains"] = controllers[label].params()
-        if "sweep" in benchmark.controllers[label]:  # a setting a gain sweep expanded
-            s["sweep"] = benchmark.controllers[label]["sweep"]
+        swept = benchmark.controllers[label].swept
+        if swept is not None:  # a setting a gain sweep expanded
+            s["sweep"] = swept
         s["null_line_distance"] = null_line_distance(system, target, r.records["final_state"])
         s["marginal"] = marginal_points(system, benchmark, r.records)
         if reached is not None:
