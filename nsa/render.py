@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     count = video.write(
         out,
-        video.frames(recordings, system, target, renderer, args.camera or system.camera),
+        video.frames(recordings, system, target, renderer, args.camera or system.drawing.camera),
         args.fps,
     )
     renderer.close()
@@ -236,7 +236,9 @@ def render_sweep(
             for c in order
         ]
         path = out_dir / "videos" / f"{n:02d}_{name}_{kind}_p{i}.mp4"
-        video.write(path, video.frames(recordings, system, target, renderer, system.camera), fps)
+        video.write(
+            path, video.frames(recordings, system, target, renderer, system.drawing.camera), fps
+        )
         paths.append(path)
         err = points["controllers"][name]["final_error"][i]
         # The video re-simulates with today's code: say if it no longer matches the sweep.

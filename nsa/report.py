@@ -246,7 +246,7 @@ def write_figures(out: Path, summary: dict) -> None:
     points = results.read_points(out)
     target = np.array([summary["benchmark"]["target"][s] for s in system.state_names])
     line = system.null_space_line(system.to_internal(target))
-    a, b = system.plane
+    a, b = system.drawing.plane
     for name in summary["controllers"]:
         rec = points["controllers"][name]
         n = len(rec["converged"])

@@ -156,7 +156,7 @@ def trajectory_figure(fig: Figure, sweep: Sweep, out: Path) -> Path:
     system = sweep.system
     target = sweep.target()
     line = system.null_space_line(system.to_internal(target))
-    plane = list(system.plane)
+    plane = list(system.drawing.plane)
     initial = sweep.points["initial"]
     keep = np.ones(len(initial), dtype=bool)
     for name, value in fig.where:

@@ -101,10 +101,11 @@ def check_system(cls: type[System]) -> None:
     model = system.model
     n, m = system.n, len(system.input_names)
     assert m < n and len(system.angular) == n and system.measures
-    assert len(system.plane) == 2 and all(0 <= i < n for i in system.plane)
-    model.body(system.trail_body)  # KeyError if the trail body does not exist
-    if system.camera is not None:
-        model.camera(system.camera)
+    drawing = system.drawing
+    assert len(drawing.plane) == 2 and all(0 <= i < n for i in drawing.plane)
+    model.body(drawing.trail_body)  # KeyError if the trail body does not exist
+    if drawing.camera is not None:
+        model.camera(drawing.camera)
     cls.check_model(model)  # the bodies, joints and actuators it names exist
 
     files = benchmark_files(cls)
@@ -172,7 +173,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nsa.systems import Measure, Observation, System
+from nsa.systems import Drawing, Measure, Observation, System
 
 
 class Toy(System):
@@ -182,7 +183,7 @@ class Toy(System):
     angular = (False, False, False)
     input_names = ("vx", "vy")
     measures = (Measure("position", (0, 1, 2), "m"),)
-    trail_body = "point"
+    drawing = Drawing("point")
     required = {"joint": ("x", "y", "z"), "actuator": ("vx", "vy")}
 
     def observe(self, sim):

@@ -261,7 +261,7 @@ def frames(
     what the system adds (System.video_arrows, e.g. a current) is drawn behind the paths."""
     model = system.model
     data, ghost, option = mujoco.MjData(model), _ghost(system, target), mujoco.MjvOption()
-    body = model.body(system.trail_body).id
+    body = model.body(system.drawing.trail_body).id
     paths = [_path(model, r.qpos, body) for r in recordings]
     seen = np.concatenate(paths + [ghost.xpos[body][None]])
     view = (

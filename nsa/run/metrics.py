@@ -334,7 +334,7 @@ def null_line_distance(system: System, target: np.ndarray, final_state: np.ndarr
     if line is None:
         return None
     point, direction = line
-    d = final_state[:, list(system.plane)] - point
+    d = final_state[:, list(system.drawing.plane)] - point
     dist = np.abs(d[:, 0] * direction[1] - d[:, 1] * direction[0])
     dist = dist[np.isfinite(dist)]
     return {"median": float(np.median(dist)), "max": float(dist.max())} if dist.size else None

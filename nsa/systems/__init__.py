@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from nsa.core.errors import UnknownSystem
 from nsa.core.registry import Registry
-from nsa.systems.base import Measure, Observation, OneData, System
+from nsa.systems.base import Drawing, Measure, Observation, OneData, System
 from nsa.systems.floating_arm import FloatingArm
 from nsa.systems.tailed_robot import TailedRobot
 from nsa.systems.underwater_heave import UnderwaterHeave
@@ -33,6 +33,7 @@ def system_ref(system: type[System] | System) -> str:
 
 
 __all__ = [
+    "Drawing",
     "FloatingArm",
     "Measure",
     "Observation",

@@ -88,13 +88,25 @@ class OneData:
         return np.asarray(getattr(self._data, name))[None]
 
 
+@dataclass(frozen=True)
+class Drawing:
+    """What the video and figure code draw of a system, declared in one place: the body
+    whose path videos trail, the two state components of the figures' plane (in which the
+    set where IKC stalls, `System.null_space_line`, lies), and the model camera videos
+    look through (None: framed from above)."""
+
+    trail_body: str
+    plane: tuple[int, int] = (0, 1)
+    camera: str | None = None
+
+
 class System:
     """Base class of a control-affine system simulated by one MJCF model.
 
     Subclasses set the class attributes and implement `observe`, `actuator_controls` and
     `set_state`; the error map wraps the components marked `angular`. What generic code
-    draws is declared here too: the body whose path is trailed, the two state components
-    of the figures' plane, the camera, and the set where IKC stalls (`null_space_line`).
+    draws is the system's `drawing`, with the hooks `null_space_line`, `video_arrows` and
+    `render_qpos`.
     """
 
     name: ClassVar[str]
@@ -109,9 +121,7 @@ class System:
     setup_angular: ClassVar[tuple[bool, ...]] = ()
     input_names: ClassVar[tuple[str, ...]]
     measures: ClassVar[tuple[Measure, ...]]
-    trail_body: ClassVar[str]  # the body whose path videos draw
-    plane: ClassVar[tuple[int, int]] = (0, 1)  # state components of the trajectory plots
-    camera: ClassVar[str | None] = None  # a model camera for videos; None: framed from above
+    drawing: ClassVar[Drawing]
     required: ClassVar[dict[str, tuple[str, ...]]] = {}  # bodies/joints/actuators it reads
     # Per-benchmark settings of the system (a benchmark's [parameters] table), by name with
     # their defaults; a system without any accepts none.

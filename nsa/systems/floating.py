@@ -27,7 +27,6 @@ class FloatingBase(KeepsRanges, System):
 
     base_body: ClassVar[str]
     servo_joints: ClassVar[tuple[str, ...]]
-    camera = "track"
     # The momentum map reads cdof and cinert (the tailed robot its contacts too): the
     # position stage at the new state after each step.
     observe_stage = int(mujoco.mjtStage.mjSTAGE_POS)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from nsa.systems import so3
-from nsa.systems.base import Measure, Observation
+from nsa.systems.base import Drawing, Measure, Observation
 from nsa.systems.floating import FloatingBase
 from nsa.systems.stops import ServoStops
 
@@ -42,8 +42,8 @@ class FloatingArm(FloatingBase):
         Measure("orientation", (0, 1, 2), "deg", float(np.rad2deg(1.0))),
         Measure("arm", (3, 4, 5, 6), "deg", float(np.rad2deg(1.0))),
     )
-    trail_body = "link4"
-    plane = (2, 3)  # base yaw and shoulder yaw: the null direction's two main components
+    # the plane: base yaw and shoulder yaw, the null direction's two main components
+    drawing = Drawing("link4", plane=(2, 3), camera="track")
     base_body, servo_joints = "base", INPUTS
     required = {
         "body": ("base", "link1", "link2", "link3", "link4", *WHEELS),

@@ -39,7 +39,7 @@ import numpy as np
 
 from nsa.core.errors import SpecError
 from nsa.systems import so3
-from nsa.systems.base import Measure
+from nsa.systems.base import Drawing, Measure
 from nsa.systems.floating import FloatingBase
 from nsa.systems.momentum_twin import MomentumTwin
 from nsa.systems.stops import ServoStops
@@ -61,8 +61,7 @@ class TailedRobot(FloatingBase):
     setup_angular = (True, True, False, False, False, True, True, True)  # deg, deg/s in files
     input_names = ("tail_pitch_rate", "tail_yaw_rate")
     measures = (Measure("orientation", (0, 1, 2), "deg", float(np.rad2deg(1.0))),)
-    trail_body = "body"
-    plane = (0, 1)
+    drawing = Drawing("body", camera="track")
     base_body, servo_joints = "body", TAIL
     required = {
         "body": ("body", "leg", "yoke", "tail"),

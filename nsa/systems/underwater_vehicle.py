@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from nsa.core.errors import SpecError
-from nsa.systems.base import Observation, mujoco
+from nsa.systems.base import Drawing, Observation, mujoco
 from nsa.systems.hydrodynamics import Hull
 from nsa.systems.planar import PlanarPose
 
@@ -74,7 +74,7 @@ class UnderwaterVehicle(PlanarPose):
     setup_names = ("current_speed", "current_direction")
     setup_angular = (False, True)
     input_names = ("surge_speed", "yaw_rate")
-    trail_body = "hull"
+    drawing = Drawing("hull")
     required = {
         "body": ("hull",),
         "joint": ("surge", "sway", "yaw"),

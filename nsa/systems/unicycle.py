@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from nsa.core.errors import SpecError
-from nsa.systems.base import Observation
+from nsa.systems.base import Drawing, Observation
 from nsa.systems.planar import PlanarPose
 
 
@@ -23,7 +23,7 @@ def yaw_of_quat(q: np.ndarray) -> np.ndarray:
 class Unicycle(PlanarPose):
     name = "unicycle"
     input_names = ("v", "omega")
-    trail_body = "chassis"
+    drawing = Drawing("chassis")
     required = {
         "body": ("chassis", "left_wheel", "right_wheel"),
         "joint": ("root", "left_wheel", "right_wheel"),
