@@ -301,25 +301,33 @@ def write(out: Path) -> Path:
     return path
 
 
-def write_by(out: Path, name: str) -> Path:
-    """Print the convergence rate (and median Delta) per value of the swept `name` and
-    write it, by_NAME.md; draw the rate against the value, one line per controller:
-    convergence_by_NAME.png; the figure's path."""
+def write_by(out: Path, by: str) -> Path:
+    """Print the convergence rate (and median Delta) per value of the swept name `by`
+    and write it, by_NAME.md, with the rate drawn against the value, one line per
+    controller: convergence_by_NAME.png. `by` = "A,B", two swept grid axes: the rate per
+    pair of values, a table and a coloured grid per controller (by_A_B.md,
+    convergence_by_A_B.png). The figure's path."""
     summary = results.read_summary(out)
-    lines = groups.convergence_by(out, summary, name)
-    text = groups.table(name, lines)
+    names = by.split(",")
+    title = f"{summary['system']} / {summary['benchmark']['name']}: convergence by {by}"
+    path = Path(out) / f"convergence_by_{'_'.join(names)}.png"
+    if len(names) == 1:
+        lines = groups.convergence_by(out, summary, by)
+        text = groups.table(by, lines)
+        plots.convergence_against(path, by, lines, title)
+    else:
+        lines = groups.convergence_by_pair(out, summary, names)
+        text = groups.pair_table(names, lines)
+        plots.convergence_grid(path, names, lines, title)
     print(text)
     results.write_atomic(
-        Path(out) / f"by_{name}.md",
-        f"Made by `python -m nsa.report {out} --by {name}` from its points.json.\n\n{text}\n",
+        Path(out) / f"by_{'_'.join(names)}.md",
+        f"Made by `python -m nsa.report {out} --by {by}` from its points.json.\n\n{text}\n",
     )
-    path = Path(out) / f"convergence_by_{name}.png"
-    title = f"{summary['system']} / {summary['benchmark']['name']}: convergence by {name}"
-    plots.convergence_against(path, name, lines, title)
     return path
 
 
-USAGE = "usage: python -m nsa.report DIR [--by NAME] (a folder that nsa.bench wrote)"
+USAGE = "usage: python -m nsa.report DIR [--by NAME | --by A,B] (a folder that nsa.bench wrote)"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,6 +9,7 @@ import pytest
 
 from nsa import bench, report
 from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.outputs import groups
 from nsa.run.rollout import rollout
 from nsa.systems import get_system
 from tests.test_bench import run_cli
@@ -139,6 +140,29 @@ def test_results_group_by_a_model_parameter_and_by_a_gain(tmp_path, capsys):
     rows = capsys.readouterr().out.splitlines()
     assert rows[0] == "| kN | nsa |" and len(rows) == 2 + 2 + 1  # two values, the path
     assert report.main([str(out), "--by", "nothing"]) == 2
+
+
+def test_results_group_by_two_axes_as_by_one(tmp_path, capsys):
+    """--by A,B: the rate per pair of values of two grid axes, which, summed over the
+    first axis with its counts, is the rate per value of the second (--by B)."""
+    out = tmp_path / "run"
+    args = ["unicycle", "--benchmark", str(paper_with(tmp_path, WHEEL)), "--grid", "--size", "2"]
+    args += ["--horizon", "20", "--controllers", "nsa", "--threads", "1", "--quiet"]
+    assert bench.main([*args, "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    v1, v2, rates, counts = groups.convergence_by_pair(out, summary, ["x", "wheel_speed"])["nsa"]
+    values, by_wheel, _, _ = groups.convergence_by(out, summary, "wheel_speed")["nsa"]
+    assert list(v1) == [-2.0, 2.0] and list(v2) == list(values) == [0.25, 1.0]
+    assert counts.sum() == summary["controllers"]["nsa"]["n"] == 8
+    np.testing.assert_allclose((rates * counts).sum(axis=0) / counts.sum(axis=0), by_wheel)
+    assert 0 < rates.mean() < 1  # a mix: the comparison is not of zeros alone
+    capsys.readouterr()
+    assert report.main([str(out), "--by", "x,wheel_speed"]) == 0
+    assert "| x \\ wheel_speed | 0.25 | 1 |" in capsys.readouterr().out
+    assert (out / "by_x_wheel_speed.md").is_file()
+    assert (out / "convergence_by_x_wheel_speed.png").stat().st_size > 0
+    for bad in ("x,x", "x,heading", "x,y,wheel_speed"):  # heading is not swept here
+        assert report.main([str(out), "--by", bad]) == 2
 
 
 @pytest.mark.parametrize(

@@ -213,6 +213,29 @@ def convergence_against(path: Path, name: str, lines: dict[str, tuple], title: s
     plt.close(fig)
 
 
+def convergence_grid(path: Path, names: list[str], lines: dict[str, tuple], title: str) -> None:
+    """Convergence rate [%] per pair of values of two swept axes, one panel per controller
+    (lines: label -> (values of the first, of the second, rates, counts), see
+    nsa.outputs.groups.convergence_by_pair), each cell written out as well as coloured."""
+    n = len(lines)
+    fig, axes = plt.subplots(1, n, figsize=(1.0 + 3.6 * n, 3.8), dpi=110, squeeze=False)
+    for ax, (label, (v1, v2, rates, _)) in zip(axes[0], lines.items()):
+        im = ax.imshow(100 * rates, origin="lower", vmin=0.0, vmax=100.0, cmap="viridis",
+                       aspect="auto")  # fmt: skip
+        for (i, j), r in np.ndenumerate(rates):
+            ax.text(j, i, f"{100 * r:.0f}", ha="center", va="center", fontsize=7,
+                    color="w" if r < 0.6 else "k")  # fmt: skip
+        ax.set_xticks(range(len(v2)), [f"{v:g}" for v in v2], fontsize=7)
+        ax.set_yticks(range(len(v1)), [f"{v:g}" for v in v1], fontsize=7)
+        ax.set_xlabel(names[1])
+        ax.set_ylabel(names[0])
+        ax.set_title(label, fontsize=9)
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85, label="converged [%]")
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def error_histograms(
     path: Path, errors: dict[str, np.ndarray], tolerance: float, unit: str, title: str
 ) -> None:
