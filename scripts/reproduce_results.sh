@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 systems=("$@")
 if [ ${#systems[@]} -eq 0 ]; then
-  mapfile -t systems < <(python -c "from nsa.systems import SYSTEMS; print('\n'.join(SYSTEMS))")
+  mapfile -t systems < <(python -c "from nsa.systems import system_names; print('\n'.join(system_names()))")
 fi
 # every reference run and CI baseline says which of its outcomes are marginal (nsa/run/marginal.py)
 marginal=$(python -c "from nsa.run.marginal import REFERENCE_DIRECTIONS as k; print(k)")
@@ -51,7 +51,6 @@ for name, path in benchmark_files(get_system('$system')).items():
         --starts midpoints --keep current_direction ;;
     tailed_robot)
       python scripts/tailed_robot_traps.py > results/tailed_robot/flight/traps.txt
-      python scripts/tailed_robot_free_tail.py --out results/tailed_robot/flight_free_tail
       for bench in baselines jump righting; do
         python scripts/tune.py --system tailed_robot --benchmark "$bench" --samples 32 --seed 101
       done ;;

@@ -102,6 +102,10 @@ GOOD = benchmark_path(get_system("unicycle")).read_text()
         (("[target]", "[limits]\nleft_wheel = 3\n\n[target]"), "must be [lo, hi]"),
         (("[target]", "[limits]\nwheel = [-1.0, 1.0]\n\n[target]"), "no actuator 'wheel'"),
         (("[target]", "[limits]\nscale = -1\n\n[target]"), "scale must be a positive"),
+        (("[target]", "[joint_ranges]\nleft_wheel = [5.0, -5.0]\n\n[target]"), "needs lo < hi"),
+        (("[target]", "[joint_ranges]\nwheel = [-1.0, 1.0]\n\n[target]"), "no joint 'wheel'"),
+        (("[target]", "[joint_ranges]\ncaster = [-1.0, 1.0]\n\n[target]"), "neither a hinge"),
+        (("[target]", "[joint_range]\nleft_wheel = [-1, 1]\n\n[target]"), "'joint_ranges'?"),
         (("kK = 0.35\n", 'kK = 0.35\nlimiting = "squash"\n'), "limiting must be one of"),
         (("[target]", "[goal]"), "unknown key 'goal'"),
         # misspelt keys and tables are refused with the nearest valid name, never ignored

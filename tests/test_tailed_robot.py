@@ -460,3 +460,23 @@ def test_range_slide_frees_a_tail_held_at_its_stop(robot):
     }
     assert done[0.1]["converged"].all() and not done[0.0]["converged"].any()
     assert (done[0.1]["at_stop"] == 0).all()
+
+
+def test_a_benchmarks_joint_ranges_are_the_ranges_its_stops_keep():
+    """flight_free_tail.toml moves the tail's stops to +-1000 deg before the robot reads
+    them: 5 deg short of +90 deg, the stock robot's command towards the stop is narrowed
+    (the stop rule), the free tail's is not; both name the model file they came from."""
+    cls = get_system("tailed_robot")
+    stock = load_benchmark(benchmark_path(cls, "flight")).make_system(cls)
+    free = load_benchmark(benchmark_path(cls, "flight_free_tail")).make_system(cls)
+    np.testing.assert_allclose(np.rad2deg(free.tail_range), [[-1000.0, 1000.0]] * 2)
+    np.testing.assert_allclose(np.rad2deg(stock.tail_range), [[-90.0, 90.0]] * 2)
+    assert free.source == stock.source == cls.model_path()
+    top = []
+    for system in (stock, free):
+        data = mujoco.MjData(system.model)
+        system.set_state(OneData(data), flight_starts(system, [0, 0, 0, 85, 0]))
+        mujoco.mj_forward(system.model, data)
+        top.append(system.control_range(OneData(data))[0, system.stops.actuators[0], 1])
+    full = stock.model.actuator_ctrlrange[stock.stops.actuators[0], 1]
+    assert top[0] < 0.5 * full and top[1] == full

@@ -2,7 +2,8 @@
 
 A file names the benchmark (`name`, `description`, `tags`, the reduced `ci_size` of its CI
 regression), the target, the grid of initial states, the horizon, the tolerances of the
-error measures, the sensing, and labelled controller settings: `[controllers.LABEL]` with a
+error measures, the sensing, changed actuator limits (`[limits]`) and joint ranges
+(`[joint_ranges]`), and labelled controller settings: `[controllers.LABEL]` with a
 `type` (default: the label itself), its gains and how the runner limits its commands, so
 that two settings of one controller can run side by side (nsa.benchmark.controllers);
 `[parameters]` holds the system's own settings (System.parameters).
@@ -18,6 +19,7 @@ one benchmark tagged `default`.
 
 from __future__ import annotations
 
+import copy
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -31,7 +33,10 @@ from nsa.benchmark.model_params import ModelParam, ModelValues, check_values
 from nsa.benchmark.sensing import Sensing
 from nsa.control import BaseController
 from nsa.core.errors import BenchmarkError, ControllerError, GridError, SpecError, check_keys
+from nsa.core.gl import import_mujoco
 from nsa.systems import System
+
+mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL
 
 DEFAULT_TAG = "default"
 # The keys and tables a benchmark file may have (module docstring).
@@ -49,6 +54,7 @@ FILE_KEYS = (
     "tolerance",
     "sensing",
     "limits",
+    "joint_ranges",
     "parameters",
     "model",
     "ceiling",
@@ -72,13 +78,27 @@ class Benchmark:
     # Actuator control ranges changed from the model's: {actuator: [lo, hi]}, or
     # {"scale": s} to scale every range (e.g. half the wheel-speed limit).
     limits: dict = field(default_factory=dict)
+    # Joint ranges changed from the model's, {joint: [lo, hi]} in file units (deg for a
+    # hinge, m for a slide): a diagnostic variant of the robot (a tail without its stops).
+    joint_ranges: dict = field(default_factory=dict)
     parameters: dict = field(default_factory=dict)  # the system's [parameters] table
     model: dict[str, ModelParam] = field(default_factory=dict)  # swept model fields by name
     ceiling: str | None = None  # the reachability ceiling's file, beside the benchmark file
 
     def make_system(self, cls: type[System], model=None) -> System:
-        """The system on its model (or `model`), with this benchmark's limits applied."""
-        system = cls(model, self.parameters)
+        """The system on its model (or `model`: a compiled model, or an MJCF file), with
+        this benchmark's joint ranges and actuator limits applied. The joint ranges are set
+        before the system is built, for it reads its joints' ranges then (the stop rule)."""
+        if self.joint_ranges:
+            source = Path(model) if isinstance(model, (str, Path)) else None
+            if model is None:
+                source = cls.model_path()
+            compiled = copy.deepcopy(model) if source is None else cls.load_model(source)
+            _set_joint_ranges(compiled, self.joint_ranges)
+            system = cls(compiled, self.parameters)
+            system.source = source  # the file it came from, for the provenance
+        else:
+            system = cls(model, self.parameters)
         m = system.model
         names = [m.actuator(i).name for i in range(m.nu)]
         for name, value in self.limits.items():
@@ -89,13 +109,7 @@ class Benchmark:
                 continue
             if name not in names:
                 raise SpecError(f"limits: no actuator {name!r}; the model has {', '.join(names)}")
-            try:
-                lo, hi = (float(v) for v in value)
-            except (TypeError, ValueError):
-                raise SpecError(f"limits: {name} must be [lo, hi], got {value!r}") from None
-            if not lo < hi:  # also false for NaN
-                raise SpecError(f"limits: {name} needs lo < hi, got [{lo}, {hi}]")
-            m.actuator_ctrlrange[names.index(name)] = lo, hi
+            m.actuator_ctrlrange[names.index(name)] = _range("limits", name, value)
             m.actuator_ctrllimited[names.index(name)] = 1
         return system
 
@@ -185,6 +199,7 @@ class Benchmark:
             "controllers": {k: v.to_json() for k, v in self.controllers.items()},
             "sensing": self.sensing.to_json(),
             "limits": self.limits,
+            **({} if not self.joint_ranges else {"joint_ranges": self.joint_ranges}),
             "parameters": self.parameters,
             "model": {k: v.to_json() for k, v in self.model.items()},
             **({} if self.ceiling is None else {"ceiling": self.ceiling}),
@@ -247,6 +262,31 @@ class Benchmark:
             horizon=self.horizon if horizon is None else horizon,
             sensing=self.sensing if sensing is None else sensing,
         )
+
+
+def _range(where: str, name: str, value) -> tuple[float, float]:
+    """[lo, hi] as numbers with lo < hi; SpecError naming `where` and `name` if not."""
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise SpecError(f"{where}: {name} must be [lo, hi], got {value!r}") from None
+    if not lo < hi:  # also false for NaN
+        raise SpecError(f"{where}: {name} needs lo < hi, got [{lo}, {hi}]")
+    return lo, hi
+
+
+def _set_joint_ranges(m, ranges: dict) -> None:
+    """Set the named hinges' and slides' ranges of the compiled model `m` (file units)."""
+    names = [m.joint(i).name for i in range(m.njnt)]
+    units = {int(mujoco.mjtJoint.mjJNT_HINGE): math.pi / 180, int(mujoco.mjtJoint.mjJNT_SLIDE): 1.0}
+    for name, value in ranges.items():
+        if name not in names:
+            raise SpecError(f"joint_ranges: no joint {name!r}; the model has {', '.join(names)}")
+        j = names.index(name)
+        if int(m.jnt_type[j]) not in units:
+            raise SpecError(f"joint_ranges: {name} is neither a hinge nor a slide")
+        m.jnt_range[j] = np.multiply(_range("joint_ranges", name, value), units[int(m.jnt_type[j])])
+        m.jnt_limited[j] = 1
 
 
 def _check_given(given: dict, names, where: str) -> None:
@@ -326,6 +366,7 @@ def benchmark_from_dict(data: dict, source: str) -> Benchmark:
             controllers=parse_controllers(data["controllers"], source),
             sensing=_sensing(data.get("sensing", {}), source),
             limits=dict(data.get("limits", {})),
+            joint_ranges=dict(data.get("joint_ranges", {})),
             parameters=dict(data.get("parameters", {})),
             model=model,
             ceiling=None if data.get("ceiling") is None else str(data["ceiling"]),
