@@ -61,3 +61,23 @@ def test_a_sweep_records_the_commit_of_when_it_started(monkeypatch):
     finally:
         provenance.git_commit.cache_clear()
     assert summary["provenance"]["git_commit"] == "before"
+
+
+def test_this_checkout_gives_its_own_commit():
+    """git_commit reads the repository the package sits in (nsa/ at its top, wherever the
+    module itself lies in the package): here, this checkout's HEAD."""
+    from pathlib import Path
+
+    from nsa.core import provenance
+
+    root = Path(__file__).resolve().parents[1]
+    if shutil.which("git") is None or not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+    head = subprocess.run(
+        ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+    ).stdout.strip()
+    provenance.git_commit.cache_clear()
+    try:
+        assert provenance.git_commit() in (head, f"{head}-dirty")
+    finally:
+        provenance.git_commit.cache_clear()

@@ -69,7 +69,7 @@ def git_commit() -> str | None:
     """The commit of the code that ran, with '-dirty' for uncommitted changes to the
     package, the models or the benchmark files; None when the package is not in a git
     checkout (an installed wheel)."""
-    return commit_of(Path(__file__).resolve().parent)
+    return commit_of(Path(__file__).resolve().parents[1])  # the package: nsa/, above core/
 
 
 def commit_of(package: Path) -> str | None:
