@@ -66,6 +66,7 @@ class ControllerEntry:
         except ControllerError as err:
             raise ControllerError(f"controller {label}: {err}") from None
         if dataclasses.is_dataclass(cls):  # a misspelt gain must not fall to its default
+            # the table's other keys are valid too: a misspelt `limting` is pointed to them
             names = [f.name for f in dataclasses.fields(cls)] + [TYPE, LIMITING_KEY]
             check_keys(self.gains, names, f"controller {label}", ControllerError)
         try:
