@@ -11,7 +11,6 @@ import pytest
 
 from nsa.control import BaseController
 from nsa.control.limits import at_bound
-from nsa.core import resources
 from nsa.core.gl import import_mujoco
 from nsa.run.rollout import rollout
 from nsa.systems import get_system, system_names
@@ -53,7 +52,7 @@ THRUSTERS = {
 
 # The package's own systems: each of its actuators is a part with a datasheet here. A system
 # registered by another package brings its own actuators.
-OWN = [name for name in system_names() if get_system(name).home == resources.home()]
+OWN = [name for name in system_names() if get_system(name).__module__.startswith("nsa.")]
 
 
 def motors():
