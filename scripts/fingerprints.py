@@ -1,6 +1,6 @@
 """A hash of every closed loop's outcome, to show that a refactor moved no bit.
 
-    python scripts/fingerprints.py [--horizon 1.0] [--size 2] > /tmp/before.txt
+    python scripts/fingerprints.py [--horizon 1.0] [--size 2] [--system S] > /tmp/before.txt
     ... change the code ...
     python scripts/fingerprints.py > /tmp/after.txt && diff /tmp/before.txt /tmp/after.txt
 
@@ -41,8 +41,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--horizon", type=float, default=1.0)
     ap.add_argument("--size", type=int, default=2)
+    ap.add_argument("--system", action="append", help="this system only (repeatable)")
     args = ap.parse_args()
-    for name in system_names():
+    for name in args.system or system_names():
         cls = get_system(name)
         for bench_name, path in benchmark_files(cls).items():
             bench = load_benchmark(path)

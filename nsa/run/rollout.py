@@ -417,7 +417,14 @@ def _closed_loop(
     envelope = ForceEnvelope.of(
         model, batch.expanded("actuator_forcerange"), batch.expanded("actuator_gainprm")
     )
-    ctrlrange = system.control_range(batch)  # (B, nu, 2), renewed with every command
+
+    def actuation() -> tuple:
+        """G, c, the control range (B, nu, 2) and the InputLimits they make, now."""
+        G, c = system.actuator_map(batch, sensor.rate_noise())
+        ctrlrange = system.control_range(batch)
+        bounds = (ctrlrange[..., 0], ctrlrange[..., 1])
+        return G, c, ctrlrange, InputLimits(G, c, *bounds, system.range_barrier(batch))
+
     warnings = warning_counts.copy()  # zero after the reset: any is a failure
     failures = Failures(B)
     scored = np.zeros(B, dtype=bool)  # judged and stopped, not failed
@@ -430,6 +437,9 @@ def _closed_loop(
     seen = failures.count
     alive_ids = np.flatnonzero(~failures.diverged) if seen else None  # None: all, fast path
     sensor = Measurement(system, sensing, points)
+    # read once where no map changes with the state (System.varies_with_state), else per command
+    maps = ("actuator_map", "control_range", "range_barrier")
+    fixed = None if any(map(system.varies_with_state, maps)) else actuation()
     tracker = Tracker(B, tolerance, system.dt, steps)
     command = np.zeros((B, model.nu))
     fault = None  # the controller's failure, if it fails as a whole
@@ -479,11 +489,7 @@ def _closed_loop(
         sensor.record(obs)
         if k % hold == 0:  # a new command; held until the next update
             sensed = sensor.read()
-            G, c = system.actuator_map(batch, sensor.rate_noise())
-            ctrlrange = system.control_range(batch)
-            limits = InputLimits(
-                G, c, ctrlrange[..., 0], ctrlrange[..., 1], system.range_barrier(batch)
-            )
+            G, c, ctrlrange, limits = fixed or actuation()
             with np.errstate(all="ignore"):
                 try:  # a controller that raises fails its own run, not the sweep
                     u, events = checked_command(

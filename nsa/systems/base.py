@@ -274,6 +274,13 @@ class System:
         G, c = self.actuator_map(sim)
         return np.einsum("bij,bj->bi", G, u) + c
 
+    def varies_with_state(self, method: str) -> bool:
+        """Whether the map `method` ("actuator_map", "control_range" or "range_barrier")
+        can change as the state moves: where the system overrides it. The base class's
+        read the model and the Batch's per-simulation fields alone, so the rollout reads
+        those once per episode instead of once per command."""
+        return getattr(type(self), method) is not getattr(System, method)
+
     def control_range(self, sim) -> np.ndarray:
         """The admissible actuator controls (B, nu, 2) of every simulation of `sim` now,
         +-inf where unlimited. By default the model's ctrlrange; a system whose actuators

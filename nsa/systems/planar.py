@@ -10,7 +10,28 @@ from __future__ import annotations
 
 import numpy as np
 
+from nsa.core.compiled import jit
 from nsa.systems.base import Measure, System
+
+
+@jit
+def pose_jacobian(x, J) -> None:
+    """J (n, n - 1) of one pose x (n,) whose last component is the heading: the first
+    input (forward speed) moves the position along the heading, each other input its
+    own component (the yaw rate the heading, a heave speed the depth)."""
+    n = len(x)
+    J[:] = 0.0
+    J[0, 0] = np.cos(x[n - 1])
+    J[1, 0] = np.sin(x[n - 1])
+    for i in range(2, n):
+        J[i, i - 1] = 1.0
+
+
+@jit
+def pose_jacobians(x, J) -> None:
+    """pose_jacobian of every pose x (B, n) into J (B, n, n - 1)."""
+    for p in range(len(x)):
+        pose_jacobian(x[p], J[p])
 
 
 class PlanarPose(System):
@@ -25,11 +46,11 @@ class PlanarPose(System):
 
     @staticmethod
     def jacobian(x: np.ndarray) -> np.ndarray:
-        """J(x) (B, 3, 2): the forward speed along the heading, the yaw rate turns it."""
-        J = np.zeros((len(x), 3, 2))
-        J[:, 0, 0] = np.cos(x[:, 2])
-        J[:, 1, 0] = np.sin(x[:, 2])
-        J[:, 2, 1] = 1.0
+        """J(x) (B, n, n - 1) (pose_jacobian): the forward speed along the heading, the yaw
+        rate turns it (and in DepthPose, the heave speed moves the depth)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        J = np.empty((len(x), x.shape[1], x.shape[1] - 1))
+        pose_jacobians(x, J)
         return J
 
     def null_space_line(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -50,13 +71,3 @@ class DepthPose(PlanarPose):
         Measure("position", (0, 1, 2), "m"),
         Measure("heading", (3,), "deg", float(np.rad2deg(1.0))),
     )
-
-    @staticmethod
-    def jacobian(x: np.ndarray) -> np.ndarray:
-        """J(x) (B, 4, 3): the unicycle's in (x, y, heading), heave moving z alone."""
-        J = np.zeros((len(x), 4, 3))
-        J[:, 0, 0] = np.cos(x[:, 3])
-        J[:, 1, 0] = np.sin(x[:, 3])
-        J[:, 2, 1] = 1.0
-        J[:, 3, 2] = 1.0
-        return J

@@ -9,15 +9,27 @@ from __future__ import annotations
 
 import numpy as np
 
+from nsa.core.compiled import jit
 from nsa.core.errors import SpecError
 from nsa.systems.base import Drawing, Observation
-from nsa.systems.planar import PlanarPose
+from nsa.systems.planar import PlanarPose, pose_jacobian
 
 
-def yaw_of_quat(q: np.ndarray) -> np.ndarray:
-    """Heading (rotation about world z) of unit quaternions (..., 4) in MuJoCo's w, x, y, z."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+@jit
+def yaw_of_quat(w: float, x: float, y: float, z: float) -> float:
+    """Heading (rotation about world z) of the unit quaternion (w, x, y, z), MuJoCo's order."""
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+@jit
+def observe_poses(qpos, root, x, J) -> None:
+    """x (B, 3) and J (B, 3, 2) of every simulation's qpos (B, nq), whose free joint's
+    position starts at `root`: the axle's (x, y) and its heading."""
+    for p in range(len(qpos)):
+        q = qpos[p, root : root + 7]
+        x[p, 0], x[p, 1] = q[0], q[1]
+        x[p, 2] = yaw_of_quat(q[3], q[4], q[5], q[6])
+        pose_jacobian(x[p], J[p])
 
 
 class Unicycle(PlanarPose):
@@ -48,9 +60,10 @@ class Unicycle(PlanarPose):
         self._wheel_map = np.array([rows[j] for j in driven]) / self.wheel_radius
 
     def observe(self, sim) -> Observation:
-        q = sim.qpos[:, self._root_qpos : self._root_qpos + 7]
-        x = np.stack([q[:, 0], q[:, 1], yaw_of_quat(q[:, 3:7])], axis=1)
-        return Observation(x, self.jacobian(x), np.zeros_like(x))
+        qpos = sim.qpos
+        x, J = np.empty((len(qpos), 3)), np.empty((len(qpos), 3, 2))
+        observe_poses(qpos, self._root_qpos, x, J)
+        return Observation(x, J, np.zeros_like(x))
 
     @property
     def input_map(self) -> np.ndarray:
