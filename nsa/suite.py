@@ -44,9 +44,8 @@ from dm_env import specs
 from nsa.benchmark import Benchmark, benchmark_files, benchmark_path, load_benchmark
 from nsa.benchmark.grid import Axis
 from nsa.control.base import InputLimits
-from nsa.control.limits import limit_command
+from nsa.control.limits import actuator_commands
 from nsa.core.gl import import_mujoco
-from nsa.core.linalg import bmv
 from nsa.systems import OneData, System, get_system, system_names
 from nsa.systems.actuators import actuator_ranges
 
@@ -231,13 +230,13 @@ class Stabilize(control.Task):
     def controls(self, observation, u: np.ndarray, limiting: str = "scale") -> np.ndarray:
         """The actuator controls of input u (m,), as the runner makes them: G u + c, then
         into the admissible range (`control_range`): clipped per actuator ("clip"), or
-        scaled, as a whole without drift and with the drift's cancellation kept with it."""
+        scaled, as a whole without drift and with the drift's cancellation kept with it;
+        zeros where they would not be finite (where the runner fails the point)."""
         batch = {k: np.asarray(v)[None] for k, v in observation.items()}  # one point
         G, c = batch["input_map"], batch["input_offset"]
-        ctrl = bmv(G, np.asarray(u, dtype=float)[None]) + c
-        return limit_command(
-            ctrl, batch["control_range"], limiting, G, c, batch["jacobian"], batch["drift"]
-        )[0]
+        u = np.asarray(u, dtype=float)[None]
+        ranges = batch["control_range"]
+        return actuator_commands(G, u, c, ranges, limiting, batch["jacobian"], batch["drift"])[0][0]
 
 
 def tasks(system_name: str) -> tuple[str, ...]:

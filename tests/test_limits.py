@@ -6,7 +6,7 @@ ones, so the kernel must reproduce them exactly, not to a tolerance."""
 import numpy as np
 import pytest
 
-from nsa.control.limits import limit_command, limit_controls, limit_with_drift
+from nsa.control.limits import actuator_commands, at_bound, limit_controls, limit_with_drift
 
 
 def numpy_limit_controls(ctrl, ctrlrange):
@@ -92,7 +92,33 @@ def test_limit_command_keeps_the_drift_part_where_it_fits():
     G, c = np.broadcast_to(np.eye(2), (2, 2, 2)), np.zeros((2, 2))
     f = np.array([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]])
     ranges = np.array([[-1.0, 1.0], [-1.0, 1.0]])
-    ctrl = np.array([[-4.5, 4.0], [-4.5, 4.0]])
-    out = limit_command(ctrl, ranges, "scale", G, c, J, f)
+    u = np.array([[-4.5, 4.0], [-4.5, 4.0]])
+    out = actuator_commands(G, u, c, ranges, "scale", J, f)[0]
     np.testing.assert_allclose(out[0], [-0.5 - 4.0 / 8, 4.0 / 8])  # a = (-0.5, 0), s = 1/8
     np.testing.assert_allclose(out[1], [-1.0, 4.0 / 4.5])  # a = 0: the feedback scaled
+
+
+@pytest.mark.parametrize("limiting", ["scale", "clip"])
+def test_actuator_commands_are_the_limiter_in_one_loop(limiting):
+    """The runner's one call per command: G u + c limited (clipped as np.clip clips, or as
+    limit_with_drift scales keeping c where there is no drift), zeroed where stopped or
+    not finite, and flagged where a control sits at its bound: bit for bit the steps it
+    fuses, NaN, infinities and one-way ranges included."""
+    rng = np.random.default_rng(3)
+    x, ranges, offset = random_case(rng, B=3000, nu=3)
+    G = rng.normal(0.0, 1.0, (3000, 3, 2))
+    u = x[:, :2]
+    c = np.where(np.isnan(offset), 0.0, offset)
+    J, f = np.ones((3000, 3, 2)), np.zeros((3000, 3))
+    stopped = rng.random(3000) < 0.1
+    out, saturated, finite = actuator_commands(G, u, c, ranges, limiting, J, f, stopped)
+    ctrl = np.einsum("bij,bj->bi", G, u) + c
+    if limiting == "clip":
+        ref = np.clip(ctrl, ranges[..., 0], ranges[..., 1])
+    else:
+        ref = limit_with_drift(ctrl, c, ranges)[0]
+    assert_same_bits(finite, np.isfinite(ref).all(axis=-1))
+    ref[stopped | ~finite] = 0.0
+    assert_same_bits(out, ref)
+    assert (saturated == at_bound(ref, ranges)).all()
+    assert (~finite).any() and (finite & ~stopped).any() and saturated.any()

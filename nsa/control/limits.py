@@ -13,12 +13,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from nsa.core.compiled import jit
-from nsa.core.linalg import bmv, pinv_mv
+from nsa.core.compiled import jit, scratch
+from nsa.core.linalg import pinv_mv
 
-# How the runner brings a command into the actuators' ranges (limit_command): scaled down
+# How the runner brings a command into the actuators' ranges (actuator_commands): scaled down
 # (its feed-forward kept where that fits), or clipped per actuator.
 LIMITING = ("scale", "clip")
+
+
+@jit
+def _clip(v: float, low: float, high: float) -> float:
+    """np.clip of one value: its max then min, NaN kept, the zeros' signs as numpy's."""
+    if not (v != v or v > low):
+        v = low
+    if not (v != v or v < high):
+        v = high
+    return v
 
 
 @jit
@@ -39,11 +49,7 @@ def _scale_whole(x, lo, hi, out, p) -> bool:
             scale = last
     changed = scale < 1.0
     for i in range(x.shape[1]):
-        v = x[p, i] * scale
-        if not (v != v or v > lo[p, i]):  # np.clip's max then min, NaN kept, zeros' signs
-            v = lo[p, i]  # as numpy's (array bounds)
-        if not (v != v or v < hi[p, i]):
-            v = hi[p, i]
+        v = _clip(x[p, i] * scale, lo[p, i], hi[p, i])
         out[p, i] = v
         changed |= v != x[p, i]
     return changed
@@ -187,34 +193,99 @@ def limit_with_drift(
     return _limit(ctrl, ctrlrange, held, keep)
 
 
-def limit_command(
-    command: np.ndarray,
+@jit
+def _command_rows(G, u, c, lo, hi, J, f, clip, stopped, x, held, out, at_bound, finite):
+    """Per point p: out[p] = G u + c into [lo, hi] (`actuator_commands`), zero where
+    stopped[p] or where it is not finite; at_bound[p], whether a control of out[p] sits
+    at a bound (at_bound_of); finite[p], whether every control was finite. x and held
+    (B, nu) are the loop's room for G u + c and its feed-forward."""
+    nu, m, n = G.shape[1], G.shape[2], J.shape[1]
+    solved, negated = scratch(m), scratch(n)
+    for p in range(len(u)):
+        for i in range(nu):
+            s = 0.0
+            for j in range(m):
+                s += G[p, i, j] * u[p, j]
+            x[p, i] = s + c[p, i]
+        if clip:
+            for i in range(nu):
+                out[p, i] = _clip(x[p, i], lo[p, i], hi[p, i])
+        elif _in_range(x, lo, hi, p):
+            for i in range(nu):
+                out[p, i] = x[p, i]
+        else:
+            drift = False
+            for i in range(n):
+                negated[i] = -f[p, i]
+                drift |= f[p, i] != 0.0
+            for i in range(nu):  # the controls of -J+ f, and the inner loop's offset
+                held[p, i] = c[p, i]
+            if drift:  # -J+ f is zero where f is: c alone, without the solve
+                pinv_mv(J[p], negated, solved)
+                for i in range(nu):
+                    s = 0.0
+                    for j in range(m):
+                        s += G[p, i, j] * solved[j]
+                    held[p, i] = s + c[p, i]
+            if _in_range(held, lo, hi, p):
+                _scale_feedback(x, held, lo, hi, out, p)
+            else:
+                _scale_whole(x, lo, hi, out, p)
+        finite[p] = True
+        for i in range(nu):
+            finite[p] &= np.isfinite(out[p, i])
+        hit = False
+        for i in range(nu):
+            if stopped[p] or not finite[p]:
+                out[p, i] = 0.0
+            hit |= at_bound_of(out[p, i], lo[p, i], hi[p, i])
+        at_bound[p] = hit
+
+
+def actuator_commands(
+    G: np.ndarray,
+    u: np.ndarray,
+    c: np.ndarray,
     ctrlrange: np.ndarray,
     limiting: str,
-    G: np.ndarray,
-    c: np.ndarray,
     J: np.ndarray,
     f: np.ndarray,
-) -> np.ndarray:
-    """The controls (B, nu) of `command` = G u + c brought into ctrlrange (nu, 2) or
-    (B, nu, 2): clipped per actuator (`limiting="clip"`), or scaled keeping the
+    stopped: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The controls (B, nu) of the inputs u (B, m), G u + c, brought into ctrlrange (nu, 2)
+    or (B, nu, 2): clipped per actuator (`limiting="clip"`), or scaled keeping the
     feed-forward (limit_with_drift, whose held part is the controls of the input -J+ f
     that cancels the drift, plus the inner loop's offset c), as a whole where even that
     is out of range. One rule for every point, with drift or without: the limited
     command is continuous in f, so that a drift of 1e-15 and one of exactly zero (still
     water; a momentum that rounding leaves at 0 or not) are limited alike. A command
     already in range is left as it is, and each point is limited by its own values
-    alone, whatever points share its batch."""
-    if limiting == "clip":
-        return np.clip(command, ctrlrange[..., 0], ctrlrange[..., 1])
-    rows = _rows(command, ctrlrange)
-    out = np.empty(len(command), dtype=bool)
-    _outside_rows(*rows, out)
-    if not out.any():
-        return command
-    # -J+ f is zero where f is: c alone is then the same held part, without the solve
-    held = bmv(G, pinv_mv.batch(J, -f)) + c if f.any() else c
-    return _limit_in(*rows, held, np.ones(len(command), dtype=bool))[0]
+    alone, whatever points share its batch.
+
+    Also (B,) each: whether a control sits at its bound (`at_bound`), and whether every
+    control was finite. A point `stopped` (diverged or scored; none by default), or whose
+    controls are not all finite, is given zeros. One compiled loop does it all, point by
+    point: the runner calls it at every command."""
+    if limiting not in LIMITING:
+        raise ValueError(f"limiting must be one of {', '.join(LIMITING)}, got {limiting!r}")
+    u = np.ascontiguousarray(u, dtype=float)
+    B, nu = len(u), G.shape[-2]
+    bounds = np.asarray(ctrlrange, dtype=float)
+    lo, hi = (np.broadcast_to(bounds[..., k], (B, nu)) for k in (0, 1))
+    stopped = np.zeros(B, dtype=bool) if stopped is None else stopped
+    room, held, out = np.empty((B, nu)), np.empty((B, nu)), np.empty((B, nu))
+    saturated, finite = np.empty(B, dtype=bool), np.empty(B, dtype=bool)
+    _command_rows(
+        *(np.asarray(a, dtype=float) for a in (G, u, c, lo, hi, J, f)),
+        limiting == "clip",
+        stopped,
+        room,
+        held,
+        out,
+        saturated,
+        finite,
+    )
+    return out, saturated, finite
 
 
 @jit

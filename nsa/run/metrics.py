@@ -25,7 +25,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from nsa.control.limits import at_bound_of
 from nsa.core.compiled import jit
+from nsa.systems.actuators import ForceEnvelope, motor_bounds
 
 if TYPE_CHECKING:
     from nsa.systems import System
@@ -53,17 +55,38 @@ def _observe_rows(measured, tolerance, k, in_window, last_outside, neighbourhood
 
 @jit
 def _actuate_rows(
-    saturated, force, velocity, stopped, dt, saturated_steps, effort, active_steps
+    saturated,
+    force,
+    velocity,
+    stopped,
+    dt,
+    forcerange,
+    slot,
+    gain,
+    constant,
+    vmax,
+    saturated_steps,
+    effort,
+    active_steps,
 ) -> None:
-    """Per point still stepped: one more step, saturated or not, and its power's effort."""
+    """Per point still stepped: one more step, saturated (as flagged, or with a force on
+    the envelope at its velocity, `ForceEnvelope.rows`) or not, and its power's effort."""
     for p in range(force.shape[0]):
         if stopped[p]:
             continue
         power = 0.0
+        hit = saturated[p]
         for i in range(force.shape[1]):
             power += abs(force[p, i] * velocity[p, i])
+            low, high = forcerange[p, i, 0], forcerange[p, i, 1]
+            j = slot[i]
+            if j >= 0:
+                low, high = motor_bounds(
+                    low, high, velocity[p, i], gain[p, j], constant[p, j], vmax[p, j]
+                )
+            hit |= at_bound_of(force[p, i], low, high)
         effort[p] += power * dt
-        saturated_steps[p] += saturated[p]
+        saturated_steps[p] += hit
         active_steps[p] += 1
 
 
@@ -117,17 +140,27 @@ class Tracker:
         return np.asarray(self.sample_steps, dtype=float)[first_in] * self.dt
 
     def actuate(
-        self, saturated: np.ndarray, force: np.ndarray, velocity: np.ndarray, stopped: np.ndarray
+        self,
+        saturated: np.ndarray,
+        force: np.ndarray,
+        velocity: np.ndarray,
+        stopped: np.ndarray,
+        envelope: ForceEnvelope | None = None,
     ) -> None:
         """One step's actuator saturation flags (B,), the actuators' forces and velocities
         (B, nu), whose absolute mechanical power sum |force velocity| the effort integrates,
-        and which simulations are no longer stepped (B,): they count nothing."""
+        and which simulations are no longer stepped (B,): they count nothing. A step is
+        saturated where flagged, or, given the actuators' `envelope`, where a force sits on
+        (or beyond) it at its velocity, up to `limits.at_bound`'s rounding slack."""
+        if envelope is None:
+            envelope = ForceEnvelope.unbounded(force.shape[1])
         _actuate_rows(
             saturated,
             force,
             velocity,
             stopped,
             self.dt,
+            *envelope.rows(len(force)),
             self.saturated_steps,
             self.effort,
             self.active_steps,

@@ -33,9 +33,9 @@ from tqdm import tqdm
 from nsa.benchmark.model_params import ModelValues
 from nsa.benchmark.sensing import Measurement, Sensing
 from nsa.control import BaseController, InputLimits
-from nsa.control.limits import LIMITING, at_bound, limit_command
+from nsa.control.limits import LIMITING, actuator_commands
+from nsa.core.compiled import jit
 from nsa.core.gl import import_mujoco
-from nsa.core.linalg import bmv
 from nsa.run.lanes import default_lanes
 from nsa.run.metrics import Tracker
 from nsa.systems import System
@@ -126,7 +126,7 @@ class Episode:
     """What one run of a controller is, the same for every start: the error driven to
     `target` (the state, internal units) and judged by `tolerance` (one per error
     measure), the controller seeing through `sensing` and its commands brought into the
-    actuators' ranges by `limiting` (one of LIMITING, see nsa.control.limits.limit_command), for
+    actuators' ranges by `limiting` (one of LIMITING, see nsa.control.limits.actuator_commands), for
     `steps` physics steps, the states recorded at the steps `sampled` (increasing, ending
     at `steps`; see sampled_steps)."""
 
@@ -208,7 +208,7 @@ def rollout(
     recorded at most `record_samples` per simulation and at most `record_mb` megabytes in
     all, whichever is coarser (sampled_steps). Commands beyond the actuators' ranges are
     scaled down (`limiting="scale"`) or clipped per actuator (`"clip"`), as
-    nsa.control.limits.limit_command says. The other arguments are run_episode's."""
+    nsa.control.limits.actuator_commands says. The other arguments are run_episode's."""
     # checked in the order they always have been; run_episode checks the starts again
     steps = episode_steps(horizon, system.dt)
     if limiting not in LIMITING:
@@ -379,6 +379,20 @@ def _warning_reason(before: np.ndarray, now: np.ndarray) -> np.ndarray:
     )
 
 
+@jit
+def _stepped_cleanly(counts, before, qpos) -> bool:
+    """Whether a step left every MuJoCo warning count (B, k) as it was `before` and every
+    qpos (B, nq) finite: one pass over the batch for the usual case."""
+    for p in range(counts.shape[0]):
+        for i in range(counts.shape[1]):
+            if counts[p, i] != before[p, i]:
+                return False
+        for i in range(qpos.shape[1]):
+            if not np.isfinite(qpos[p, i]):
+                return False
+    return True
+
+
 def _closed_loop(
     system: System,
     controller: BaseController,
@@ -500,7 +514,7 @@ def _closed_loop(
                         limits,
                         len(system.input_names),
                         system.input_names,
-                        ~(failures.diverged | scored),
+                        ~stopped,
                         plant,
                     )
                     if events is not None:
@@ -512,16 +526,13 @@ def _closed_loop(
                     )
                     failures.mark(~failures.diverged, fault)
                     break
-                command = limit_command(
-                    bmv(G, u) + c, ctrlrange, episode.limiting, G, c, sensed.J, sensed.f
+                # ctrl_saturated: an actuator at its control bound (where limiting put it,
+                # or where the controller chose to be), fixed until the next command
+                command, ctrl_saturated, finite = actuator_commands(
+                    G, u, c, ctrlrange, episode.limiting, sensed.J, sensed.f, stopped
                 )
-            if not np.isfinite(command).all():  # the whole batch first: rare, cheap
-                bad = ~np.isfinite(command).all(axis=-1)
-                failures.mark(bad, "non-finite command (e.g. a singular J)")
-            command[failures.diverged | scored] = 0.0
-            # an actuator at its control bound (where limiting put it, or where the
-            # controller chose to be): fixed until the next command
-            ctrl_saturated = at_bound(command, ctrlrange)
+            if not finite.all():  # zeroed, and failed
+                failures.mark(~finite, "non-finite command (e.g. a singular J)")
         ctrl[:] = command
         system.before_step(batch)
         try:
@@ -531,23 +542,22 @@ def _closed_loop(
             for i in err.ids:  # the rare path: a Python loop over the failed ones only
                 reason[i] = f"MuJoCo error: {batch.error(int(i))}"
             failures.mark(reason != "", reason)
-        now = warning_counts
-        if (now != warnings).any():  # the whole batch first: rare, cheap
+        if not _stepped_cleanly(warning_counts, warnings, qpos):  # the rare path
+            now = warning_counts
             rose = (now > warnings).any(axis=-1)
             if rose.any():
                 failures.mark(rose, _warning_reason(warnings, now))
             warnings = now.copy()
-        if not np.isfinite(qpos).all():
-            failures.mark(~np.isfinite(qpos).all(axis=-1), "non-finite state")
+            if not np.isfinite(qpos).all():
+                failures.mark(~np.isfinite(qpos).all(axis=-1), "non-finite state")
         if failures.count != seen:  # step only the live ones from now on
             seen = failures.count
             alive_ids = np.flatnonzero(~(failures.diverged | scored))
 
         # Saturated: at a control bound, or on the force envelope at the actuators' speed
         # (force and velocity both of the state the step started from).
-        saturated = ctrl_saturated | envelope.saturated(force, velocity)
         stopped = failures.diverged | scored
-        tracker.actuate(saturated, force, velocity, stopped)
+        tracker.actuate(ctrl_saturated, force, velocity, stopped, envelope)
         stop = system.at_stop(batch)
         if stop is not None:
             tracker.at_stop(stop & ~stopped)

@@ -74,10 +74,16 @@ class ForceEnvelope:
         R, K = prm[..., motors, RESISTANCE], prm[..., motors, MOTOR_CONSTANT]
         return cls(np.asarray(forcerange, dtype=float), motors, K / R, K, prm[..., motors, VMAX])
 
+    @classmethod
+    def unbounded(cls, nu: int) -> ForceEnvelope:
+        """The envelope of `nu` actuators whose forces nothing bounds."""
+        free = np.zeros(0)
+        return cls(np.tile([-np.inf, np.inf], (nu, 1)), np.zeros(0, dtype=int), free, free, free)
+
     def at(self, velocity: np.ndarray) -> np.ndarray:
         """The bounds (B, nu, 2) of each actuator's force at its velocity (B, nu)."""
         bounds = np.empty((*velocity.shape, 2))
-        _bounds_rows(np.asarray(velocity, dtype=float), *self._rows(len(velocity)), bounds)
+        _bounds_rows(np.asarray(velocity, dtype=float), *self.rows(len(velocity)), bounds)
         return bounds
 
     def saturated(self, force: np.ndarray, velocity: np.ndarray) -> np.ndarray:
@@ -85,10 +91,10 @@ class ForceEnvelope:
         velocity (B, nu), up to `limits.at_bound`'s rounding slack."""
         return at_bound(force, self.at(velocity))
 
-    def _rows(self, B: int) -> tuple:
-        """The envelope per simulation, for the compiled loops: forcerange (B, nu, 2), the
-        motor slot of each actuator (-1: none) and the motors' K / R, K, Vmax (B, k); made
-        once per batch size (a rollout asks every step)."""
+    def rows(self, B: int) -> tuple:
+        """The envelope per simulation, as the compiled loops take it (`motor_bounds`):
+        forcerange (B, nu, 2), the motor slot of each actuator (-1: none) and the motors'
+        K / R, K, Vmax (B, k); made once per batch size (a rollout asks every step)."""
         if B not in self.rows_of:
             self.rows_of[B] = self._make_rows(B)
         return self.rows_of[B]
@@ -106,18 +112,27 @@ class ForceEnvelope:
 
 
 @jit
+def motor_bounds(low, high, velocity, gain, constant, vmax) -> tuple:
+    """A DC motor's force bounds at its velocity: its forcerange (low, high) within its
+    torque-speed line, of K / R `gain`, K `constant` and Vmax. Scalars in, not the
+    batch's arrays: a compiled helper that takes those costs more per call than this
+    maths."""
+    back_emf = constant * velocity
+    return max(low, gain * (-vmax - back_emf)), min(high, gain * (vmax - back_emf))
+
+
+@jit
 def _bounds_rows(velocity, forcerange, slot, gain, constant, vmax, out) -> None:
     """out[p, i] <- actuator i's force bounds (low, high) in simulation p at its velocity:
-    its forcerange, within a DC motor's torque-speed line where it is one. One loop, no
-    helper: a compiled helper that takes the arrays costs more per call than this maths."""
+    its forcerange, within the torque-speed line where it is a motor (`slot` >= 0)."""
     for p in range(velocity.shape[0]):
         for i in range(velocity.shape[1]):
             low, high = forcerange[p, i, 0], forcerange[p, i, 1]
             j = slot[i]
             if j >= 0:
-                back_emf = constant[p, j] * velocity[p, i]
-                low = max(low, gain[p, j] * (-vmax[p, j] - back_emf))
-                high = min(high, gain[p, j] * (vmax[p, j] - back_emf))
+                low, high = motor_bounds(
+                    low, high, velocity[p, i], gain[p, j], constant[p, j], vmax[p, j]
+                )
             out[p, i, 0], out[p, i, 1] = low, high
 
 
