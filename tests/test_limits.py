@@ -85,7 +85,7 @@ def test_a_command_in_range_is_left_bit_for_bit():
     assert not changed.any()
 
 
-def test_limit_command_keeps_the_drift_part_where_it_fits():
+def test_actuator_commands_keep_the_drift_part_where_it_fits():
     """With drift f the command keeps its feed-forward -J+ f and scales the feedback; one
     shared bound (nu, 2) serves every point, as the runner passes it."""
     J = np.array([[[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]] * 2)

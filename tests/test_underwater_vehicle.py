@@ -9,7 +9,7 @@ import pytest
 
 from nsa.benchmark import benchmark_files, default_benchmark, load_benchmark
 from nsa.control import IKC
-from nsa.control.limits import limit_command, limit_controls, limit_with_drift
+from nsa.control.limits import actuator_commands, limit_controls, limit_with_drift
 from nsa.core.errors import SpecError
 from nsa.run.rollout import rollout
 from nsa.systems import UnderwaterVehicle
@@ -257,7 +257,7 @@ def test_limits_keep_the_drift_cancelling_part():
     assert limit_controls(ctrl[:1], rng)[0][0, 1] < 90.0
 
 
-def test_limit_command_limits_each_point_by_its_own_feed_forward():
+def test_actuator_commands_limit_each_point_by_its_own_feed_forward():
     """In range: unchanged to the bit. Out of range: a point keeps its feed-forward, the
     drift's cancellation and its inner loop's offset c (limit_with_drift), drift or not;
     one whose feed-forward alone is out of range is scaled whole (limit_controls); the
@@ -268,8 +268,9 @@ def test_limit_command_limits_each_point_by_its_own_feed_forward():
     J = np.broadcast_to(np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]), (4, 3, 2))
     # drift at the 1st and the 4th, whose feed-forward (200, 200) is out of range
     f = np.array([[-90.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [-200.0, 0.0, 0.0]])
-    ctrl = np.array([[200.0, 80.0], [200.0, 80.0], [0.1, 129.9], [200.0, 80.0]])  # 3rd fits
-    out = limit_command(ctrl, rng, "scale", G, c, J, f)
+    u = np.array([[140.0, 60.0], [135.0, 45.0], [64.0, -66.9], [140.0, 60.0]])
+    ctrl = np.einsum("bij,bj->bi", G, u) + c  # (200, 80) but the 3rd, (0.1, 129.9), which fits
+    out = actuator_commands(G, u, c, rng, "scale", J, f)[0]
     held = np.einsum("ij,j->i", G[0], np.linalg.pinv(J[0]) @ -f[0]) + c[0]
     np.testing.assert_allclose(out[0], limit_with_drift(ctrl[:1], held[None], rng)[0][0])
     np.testing.assert_allclose(out[1], limit_with_drift(ctrl[1:2], c[1:2], rng)[0][0])
@@ -278,12 +279,13 @@ def test_limit_command_limits_each_point_by_its_own_feed_forward():
     np.testing.assert_array_equal(out[3], limit_controls(ctrl[3:], rng)[0][0])
     for s in (slice(1, 2), slice(1, 3), slice(3, 4)):  # bit-identical in any company
         np.testing.assert_array_equal(
-            limit_command(ctrl[s], rng, "scale", G[s], c[s], J[s], f[s]), out[s]
+            actuator_commands(G[s], u[s], c[s], rng, "scale", J[s], f[s])[0], out[s]
         )
-    np.testing.assert_array_equal(limit_command(ctrl, rng, "clip", G, c, J, f)[0], [130.0, 80.0])
+    clipped = actuator_commands(G, u, c, rng, "clip", J, f)[0]
+    np.testing.assert_array_equal(clipped[0], [130.0, 80.0])
 
 
-def test_limit_command_is_continuous_in_the_drift():
+def test_actuator_commands_are_continuous_in_the_drift():
     """Still water (f = 0) and a current of 1e-15 are limited alike: a still-water point
     was scaled whole, offset and all, and any drift at all switched it to keeping the
     offset (its controls moved by tens of newtons; the vehicles' effort by 10-20%)."""
@@ -291,9 +293,9 @@ def test_limit_command_is_continuous_in_the_drift():
     G = np.array([[[1.0, 1.0], [1.0, -1.0]]])
     c = np.array([[20.0, -10.0]])
     J = np.array([[[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]])
-    ctrl = np.array([[200.0, 80.0]])
-    still = limit_command(ctrl, rng, "scale", G, c, J, np.zeros((1, 3)))
-    stirred = limit_command(ctrl, rng, "scale", G, c, J, np.array([[1e-15, 1e-15, 0.0]]))
+    u = np.array([[135.0, 45.0]])  # controls (200, 80)
+    still = actuator_commands(G, u, c, rng, "scale", J, np.zeros((1, 3)))[0]
+    stirred = actuator_commands(G, u, c, rng, "scale", J, np.array([[1e-15, 1e-15, 0.0]]))[0]
     np.testing.assert_allclose(still, stirred, atol=1e-12)
 
 

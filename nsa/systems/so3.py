@@ -6,42 +6,112 @@ R = exp([phi]). The log is taken with the quaternion's w >= 0, so theta <= pi: t
 coordinates are one-to-one for theta < pi and ambiguous at theta = pi (phi and -phi are the
 same half-turn), where they jump. Near phi = 0 they are smooth and phi -> R is nearly the
 identity map, which is why the tailed robot uses them with the target at the origin.
+
+The conversions, the product and the error are written per point and compiled (a rollout
+asks for them at every step), with numpy's arithmetic operation for operation (its sums
+over a last axis of 3 in order), so that they give the numpy forms' bits.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from nsa.core.compiled import jit, kernel, scratch
+
 SMALL = 1e-8  # below this angle (rad) the series forms are used: no 0/0
+
+
+@jit
+def _norm3(v) -> float:
+    """|v| of a 3-vector, summed in order as numpy's norm over a last axis of 3 sums it."""
+    return np.sqrt((v[0] * v[0] + v[1] * v[1]) + v[2] * v[2])
+
+
+@jit
+def _to_rotvec(q, phi) -> None:
+    """phi (3,) of the unit quaternion q (4,), angle in [0, pi]."""
+    sign = -1.0 if q[0] < 0 else 1.0  # w >= 0: the short way round
+    w = sign * q[0]
+    v = scratch(3)
+    for i in range(3):
+        v[i] = sign * q[i + 1]
+    s = _norm3(v)
+    theta = 2.0 * np.arctan2(s, w)
+    scale = theta / s if s > SMALL else 2.0 / w  # theta / s -> 2 / w as s -> 0
+    for i in range(3):
+        phi[i] = v[i] * scale
+
+
+@jit
+def _to_quat(phi, q) -> None:
+    """The unit quaternion q (4,) of the rotation vector phi (3,)."""
+    theta = _norm3(phi)
+    half = theta / 2
+    k = np.sin(half) / theta if theta > SMALL else 0.5  # sin(theta/2) / theta -> 1/2 at 0
+    q[0] = np.cos(half)
+    for i in range(3):
+        q[i + 1] = phi[i] * k
+
+
+@jit
+def _mul(a, b, out) -> None:
+    """out (4,) = the Hamilton product a b of quaternions (4,)."""
+    out[0] = a[0] * b[0] - ((a[1] * b[1] + a[2] * b[2]) + a[3] * b[3])
+    cross = (a[2] * b[3] - a[3] * b[2], a[3] * b[1] - a[1] * b[3], a[1] * b[2] - a[2] * b[1])
+    for i in range(3):
+        out[i + 1] = (a[0] * b[i + 1] + b[0] * a[i + 1]) + cross[i]
+
+
+@kernel("void(f8[:], f8[:], f8[:])", "(n),(n)->(n)")
+def _error(target, x, e):
+    """log(R(x)^T R(target)) (3,) of two rotation vectors (3,) (`error`)."""
+    qx, qt, q = scratch(4), scratch(4), scratch(4)
+    _to_quat(x, qx)
+    for i in range(1, 4):
+        qx[i] *= -1.0  # the conjugate: R(x)^T
+    _to_quat(target, qt)
+    _mul(qx, qt, q)
+    _to_rotvec(q, e)
+
+
+@kernel("void(f8[:], f8[:], f8[:])", "(k),(k)->(k)")
+def _product(a, b, out):
+    _mul(a, b, out)
+
+
+@jit
+def _rotvec_rows(q, phi) -> None:
+    for p in range(len(q)):
+        _to_rotvec(q[p], phi[p])
+
+
+@jit
+def _quat_rows(phi, q) -> None:
+    for p in range(len(phi)):
+        _to_quat(phi[p], q[p])
+
+
+def _rows(rows, a: np.ndarray, size: int) -> np.ndarray:
+    """A compiled loop `rows` over every row of a (..., k), into (..., size)."""
+    a = np.asarray(a, dtype=float)
+    out = np.empty((*a.shape[:-1], size))
+    rows(a.reshape(-1, a.shape[-1]), out.reshape(-1, size))
+    return out
 
 
 def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     """phi (..., 3) of unit quaternions q (..., 4), angle in [0, pi]."""
-    q = np.where(q[..., :1] < 0, -q, q)  # w >= 0: the short way round
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1)
-    theta = 2.0 * np.arctan2(s, q[..., 0])
-    # theta / s -> 2 / w as s -> 0
-    scale = np.where(s > SMALL, theta / np.where(s > SMALL, s, 1.0), 2.0 / q[..., 0])
-    return v * scale[..., None]
+    return _rows(_rotvec_rows, q, 3)
 
 
 def rotvec_to_quat(phi: np.ndarray) -> np.ndarray:
     """Unit quaternions (..., 4) of rotation vectors phi (..., 3)."""
-    theta = np.linalg.norm(phi, axis=-1)
-    half = theta / 2
-    # sin(theta/2) / theta -> 1/2 as theta -> 0
-    k = np.where(theta > SMALL, np.sin(half) / np.where(theta > SMALL, theta, 1.0), 0.5)
-    return np.concatenate([np.cos(half)[..., None], phi * k[..., None]], axis=-1)
+    return _rows(_quat_rows, phi, 4)
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a b of quaternions (..., 4)."""
-    aw, av, bw, bv = a[..., :1], a[..., 1:], b[..., :1], b[..., 1:]
-    return np.concatenate(
-        [aw * bw - np.sum(av * bv, -1, keepdims=True), aw * bv + bw * av + np.cross(av, bv)],
-        axis=-1,
-    )
+    return _product.batch(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
 
 
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
@@ -61,9 +131,7 @@ def error(target: np.ndarray, x: np.ndarray) -> np.ndarray:
     """e = log(R(x)^T R(target)) (..., 3): the rotation, in the body's axes, that takes the
     attitude x to the target. |e| is the angle between them (in [0, pi]); at target = 0,
     e = -x exactly, the difference of the coordinates."""
-    qx = rotvec_to_quat(x)
-    qx[..., 1:] *= -1.0  # the conjugate: R(x)^T
-    return quat_to_rotvec(quat_mul(qx, rotvec_to_quat(np.broadcast_to(target, x.shape))))
+    return _error.batch(np.asarray(target, dtype=float), np.asarray(x, dtype=float))
 
 
 def skew(v: np.ndarray) -> np.ndarray:
