@@ -227,9 +227,6 @@ def _node(q, ahead, u, lo, spacing, nodes):
     return int(s0), int(s1), s0 - int(s0), s1 - int(s1)
 
 
-_stopping_speed = jit(stopping_speed)  # the stop rule, compiled
-
-
 @jit(parallel=True)
 def _run(
     quat, q0, momentum, knots, steps, dt, target, lo, hi, spacing, inertia_inv, jacobian,
@@ -252,8 +249,8 @@ def _run(
             knot = k * K // n  # towards the knot of this part, due at its end
             left = max((knot + 1) * n / K - k, 1.0) * dt
             for j in range(2):  # the servo: its range, the stop rule, its braking
-                top = min(speed[j, 1], _stopping_speed(hi[j] - q[j], reaction[j], brake[j]))
-                bottom = max(speed[j, 0], -_stopping_speed(q[j] - lo[j], reaction[j], brake[j]))
+                top = min(speed[j, 1], stopping_speed(hi[j] - q[j], reaction[j], brake[j]))
+                bottom = max(speed[j, 0], -stopping_speed(q[j] - lo[j], reaction[j], brake[j]))
                 want = min(max((knots[p, knot, j] - q[j]) / left, bottom), top)
                 du = brake[j] * dt
                 u[j] = min(max(want, u[j] - du), u[j] + du)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nsa.core.compiled import jit
 from nsa.core.errors import SpecError
 from nsa.core.gl import import_mujoco
 from nsa.systems.actuators import ForceEnvelope, servo_gains
@@ -45,20 +46,58 @@ RANGE_MARGIN = 0.5
 BARRIER_CAP = 0.999
 
 
-def barrier_slope(z: np.ndarray) -> np.ndarray:
-    """dw/dz of the range barrier at normalised joint positions z."""
+@jit
+def barrier_slope(z):
+    """dw/dz of the range barrier at normalised joint positions z (a number, or an array
+    elementwise)."""
     a = np.minimum(np.abs(z), BARRIER_CAP)
     d = np.maximum(a - RANGE_MARGIN, 0.0)
     return np.sign(z) * (2.0 * d * (1.0 - a) + d * d) / (1.0 - a) ** 2
 
 
+@jit
 def stopping_speed(distance, reaction, brake):
     """v_max(d) = 2 d / (T + sqrt(T^2 + 2 d / a)): the speed from which a joint that reacts
     after T s and then brakes at a rad/s^2 stops within `distance` of its stop; negative
-    past it (d < 0: back in at |d| / T). Numbers or arrays alike, and compiled as it is
-    by the momentum twin (nsa.systems.momentum_twin)."""
+    past it (d < 0: back in at |d| / T). Numbers or arrays alike, compiled; the momentum
+    twin (nsa.systems.momentum_twin) calls it too."""
     ahead = np.maximum(distance, 0.0)
     return 2.0 * distance / (reaction + np.sqrt(reaction**2 + 2.0 * ahead / brake))
+
+
+@jit
+def _narrow_rows(ranges, q, actuators, gear, lo, hi, reaction, brake) -> None:
+    """ServoStops.narrow, point by point. The lesser top and the greater bottom as numpy's
+    vectorised minimum and maximum take them: a NaN kept, and of equal values (+0 and -0
+    at a stop) the second."""
+    for p in range(q.shape[0]):
+        for j in range(len(actuators)):
+            a = actuators[j]
+            top = gear[j] * stopping_speed(hi[j] - q[p, j], reaction[j], brake[j])
+            bottom = -gear[j] * stopping_speed(q[p, j] - lo[j], reaction[j], brake[j])
+            high, low = ranges[p, a, 1], ranges[p, a, 0]
+            ranges[p, a, 1] = high if (high < top or high != high) else top
+            ranges[p, a, 0] = low if (low > bottom or low != low) else bottom
+
+
+@jit
+def _barrier_rows(q, lo, hi, out) -> None:
+    """ServoStops.barrier, point by point."""
+    for p in range(q.shape[0]):
+        for j in range(q.shape[1]):
+            half = (hi[j] - lo[j]) / 2
+            out[p, j] = barrier_slope((q[p, j] - (lo[j] + hi[j]) / 2) / half) / half
+
+
+@jit
+def _at_stop_rows(qpos, adr, lo, hi, out) -> None:
+    """ServoStops.at_stop, point by point."""
+    for p in range(qpos.shape[0]):
+        hit = False
+        for j in range(len(adr)):
+            q = qpos[p, adr[j]]
+            hit |= q <= lo[j] or q >= hi[j]
+        out[p] = hit
 
 
 def servo_input_map(model: mujoco.MjModel, joints, who: str) -> np.ndarray:
@@ -123,21 +162,23 @@ class ServoStops:
         returned, at the joints' angles q (B, k): towards a stop at most at the speed it can
         stop from; past one (pushed there), back in."""
         lo, hi = self.range.T
-        a, g = self.actuators, self.gear
-        ranges[:, a, 1] = np.minimum(ranges[:, a, 1], g * self.stopping_speed(hi - q))
-        ranges[:, a, 0] = np.maximum(ranges[:, a, 0], -g * self.stopping_speed(q - lo))
+        q = np.asarray(q, dtype=float)
+        _narrow_rows(ranges, q, self.actuators, self.gear, lo, hi, self.reaction, self.brake)
         return ranges
 
     def barrier(self, q: np.ndarray) -> np.ndarray:
         """dW/dq (B, k) of the range barrier at the joints' angles q (B, k) (rad^-1)."""
         lo, hi = self.range.T
-        half = (hi - lo) / 2
-        return barrier_slope((q - (lo + hi) / 2) / half) / half
+        q = np.asarray(q, dtype=float)
+        out = np.empty(q.shape)
+        _barrier_rows(q, lo, hi, out)
+        return out
 
     def at_stop(self, qpos: np.ndarray) -> np.ndarray:
         """(B,) bool: a joint at or past a stop, where MuJoCo's limit constraint engages."""
-        q = qpos[:, self.qpos]
-        return ((q <= self.range[:, 0]) | (q >= self.range[:, 1])).any(axis=-1)
+        out = np.empty(len(qpos), dtype=bool)
+        _at_stop_rows(qpos, self.qpos, self.range[:, 0], self.range[:, 1], out)
+        return out
 
 
 class KeepsRanges:
