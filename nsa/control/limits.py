@@ -128,13 +128,6 @@ def _limit_rows(x, lo, hi, held, keep, out, changed) -> None:
             changed[p] = _scale_whole(x, lo, hi, out, p)
 
 
-@jit
-def _outside_rows(x, lo, hi, out) -> None:
-    """out[p]: whether any x[p, i] is outside [lo[p, i], hi[p, i]] (NaN is)."""
-    for p in range(x.shape[0]):
-        out[p] = not _in_range(x, lo, hi, p)
-
-
 def _rows(x, bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """x (B, nu) contiguous and the bounds (nu, 2) or (B, nu, 2) as lo, hi (B, nu),
     strided: one compiled signature serves every caller."""
@@ -194,9 +187,9 @@ def limit_with_drift(
 
 
 @jit
-def _command_rows(G, u, c, lo, hi, J, f, clip, stopped, x, held, out, at_bound, finite):
+def _command_rows(G, u, c, lo, hi, J, f, clip, stopped, x, held, out, bounded, finite):
     """Per point p: out[p] = G u + c into [lo, hi] (`actuator_commands`), zero where
-    stopped[p] or where it is not finite; at_bound[p], whether a control of out[p] sits
+    stopped[p] or where it is not finite; bounded[p], whether a control of out[p] sits
     at a bound (at_bound_of); finite[p], whether every control was finite. x and held
     (B, nu) are the loop's room for G u + c and its feed-forward."""
     nu, m, n = G.shape[1], G.shape[2], J.shape[1]
@@ -239,7 +232,7 @@ def _command_rows(G, u, c, lo, hi, J, f, clip, stopped, x, held, out, at_bound, 
             if stopped[p] or not finite[p]:
                 out[p, i] = 0.0
             hit |= at_bound_of(out[p, i], lo[p, i], hi[p, i])
-        at_bound[p] = hit
+        bounded[p] = hit
 
 
 def actuator_commands(

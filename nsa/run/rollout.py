@@ -126,9 +126,9 @@ class Episode:
     """What one run of a controller is, the same for every start: the error driven to
     `target` (the state, internal units) and judged by `tolerance` (one per error
     measure), the controller seeing through `sensing` and its commands brought into the
-    actuators' ranges by `limiting` (one of LIMITING, see nsa.control.limits.actuator_commands), for
-    `steps` physics steps, the states recorded at the steps `sampled` (increasing, ending
-    at `steps`; see sampled_steps)."""
+    actuators' ranges by `limiting` (one of LIMITING, see
+    nsa.control.limits.actuator_commands), for `steps` physics steps, the states recorded
+    at the steps `sampled` (increasing, ending at `steps`; see sampled_steps)."""
 
     target: np.ndarray
     tolerance: np.ndarray
@@ -452,8 +452,8 @@ def _closed_loop(
     alive_ids = np.flatnonzero(~failures.diverged) if seen else None  # None: all, fast path
     sensor = Measurement(system, sensing, points)
     # read once where no map changes with the state (System.varies_with_state), else per command
-    maps = ("actuator_map", "control_range", "range_barrier")
-    fixed = None if any(map(system.varies_with_state, maps)) else actuation()
+    map_names = ("actuator_map", "control_range", "range_barrier")
+    fixed = None if any(system.varies_with_state(name) for name in map_names) else actuation()
     tracker = Tracker(B, tolerance, system.dt, steps)
     command = np.zeros((B, model.nu))
     fault = None  # the controller's failure, if it fails as a whole

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from nsa.control.limits import at_bound
 from nsa.core.compiled import jit
 from nsa.core.gl import import_mujoco
 
@@ -85,11 +84,6 @@ class ForceEnvelope:
         bounds = np.empty((*velocity.shape, 2))
         _bounds_rows(np.asarray(velocity, dtype=float), *self.rows(len(velocity)), bounds)
         return bounds
-
-    def saturated(self, force: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """(B,) whether any actuator's force (B, nu) sits on (or beyond) its bound at its
-        velocity (B, nu), up to `limits.at_bound`'s rounding slack."""
-        return at_bound(force, self.at(velocity))
 
     def rows(self, B: int) -> tuple:
         """The envelope per simulation, as the compiled loops take it (`motor_bounds`):
