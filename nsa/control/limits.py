@@ -264,7 +264,9 @@ def actuator_commands(
     u = np.ascontiguousarray(u, dtype=float)
     B, nu = len(u), G.shape[-2]
     bounds = np.asarray(ctrlrange, dtype=float)
-    lo, hi = (np.broadcast_to(bounds[..., k], (B, nu)) for k in (0, 1))
+    lo, hi = bounds[..., 0], bounds[..., 1]
+    if lo.shape != (B, nu):  # (nu, 2) for every point: broadcast (a no-op costs as much)
+        lo, hi = np.broadcast_to(lo, (B, nu)), np.broadcast_to(hi, (B, nu))
     stopped = np.zeros(B, dtype=bool) if stopped is None else stopped
     room, held, out = np.empty((B, nu)), np.empty((B, nu)), np.empty((B, nu))
     saturated, finite = np.empty(B, dtype=bool), np.empty(B, dtype=bool)

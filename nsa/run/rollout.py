@@ -329,6 +329,22 @@ def _starts(
     return x0, points
 
 
+@jit
+def _no_finite_row(u, live) -> bool:
+    """Whether some point is `live` (B,) and no live point's u (B, m) is finite: one pass,
+    stopping at the first finite row."""
+    anyone = False
+    for p in range(u.shape[0]):
+        if live[p]:
+            anyone = True
+            finite = True
+            for i in range(u.shape[1]):
+                finite &= np.isfinite(u[p, i])
+            if finite:
+                return False
+    return anyone
+
+
 def checked_command(
     controller: BaseController, e, J, f, limits, m: int, inputs, live: np.ndarray, model=None
 ) -> tuple:
@@ -346,7 +362,7 @@ def checked_command(
             f"command returned u of shape {u.shape}; expected ({len(e)}, {m}): "
             f"(points, inputs {', '.join(inputs)})"
         )
-    if live.any() and not np.isfinite(u[live]).all(axis=-1).any():
+    if _no_finite_row(u, live):
         raise ValueError(f"command returned no finite u at any of the {live.sum()} points")
     return u, events
 
