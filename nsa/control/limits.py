@@ -113,19 +113,25 @@ def _in_range(x, lo, hi, p) -> bool:
 
 
 @jit
+def _limit_row(x, lo, hi, held, keep, out, p) -> bool:
+    """Command p of x (B, nu) into [lo[p], hi[p]], into out[p]: left as it is where it is
+    in range (held[p] is then not read); else its feedback scaled where `keep` and its
+    feed-forward held[p] fits; else scaled whole. Whether it changed."""
+    if _in_range(x, lo, hi, p):
+        for i in range(x.shape[1]):
+            out[p, i] = x[p, i]
+        return False
+    if keep and _in_range(held, lo, hi, p):
+        return _scale_feedback(x, held, lo, hi, out, p)
+    return _scale_whole(x, lo, hi, out, p)
+
+
+@jit
 def _limit_rows(x, lo, hi, held, keep, out, changed) -> None:
-    """Every command x[p] (B, nu) into [lo[p], hi[p]]: left as it is where it is in range;
-    else its feedback scaled where keep[p] and its feed-forward held[p] fits; else scaled
-    whole. Writes out (B, nu) and changed (B,)."""
+    """Every command x[p] (B, nu) into [lo[p], hi[p]] (`_limit_row`, keep[p] to keep its
+    feed-forward). Writes out (B, nu) and changed (B,)."""
     for p in range(x.shape[0]):
-        if _in_range(x, lo, hi, p):
-            for i in range(x.shape[1]):
-                out[p, i] = x[p, i]
-            changed[p] = False
-        elif keep[p] and _in_range(held, lo, hi, p):
-            changed[p] = _scale_feedback(x, held, lo, hi, out, p)
-        else:
-            changed[p] = _scale_whole(x, lo, hi, out, p)
+        changed[p] = _limit_row(x, lo, hi, held, keep[p], out, p)
 
 
 def _rows(x, bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -203,27 +209,22 @@ def _command_rows(G, u, c, lo, hi, J, f, clip, stopped, x, held, out, bounded, f
         if clip:
             for i in range(nu):
                 out[p, i] = _clip(x[p, i], lo[p, i], hi[p, i])
-        elif _in_range(x, lo, hi, p):
-            for i in range(nu):
-                out[p, i] = x[p, i]
         else:
-            drift = False
-            for i in range(n):
-                negated[i] = -f[p, i]
-                drift |= f[p, i] != 0.0
-            for i in range(nu):  # the controls of -J+ f, and the inner loop's offset
-                held[p, i] = c[p, i]
-            if drift:  # -J+ f is zero where f is: c alone, without the solve
-                pinv_mv(J[p], negated, solved)
-                for i in range(nu):
-                    s = 0.0
-                    for j in range(m):
-                        s += G[p, i, j] * solved[j]
-                    held[p, i] = s + c[p, i]
-            if _in_range(held, lo, hi, p):
-                _scale_feedback(x, held, lo, hi, out, p)
-            else:
-                _scale_whole(x, lo, hi, out, p)
+            if not _in_range(x, lo, hi, p):  # the feed-forward, which _limit_row reads then
+                drift = False
+                for i in range(n):
+                    negated[i] = -f[p, i]
+                    drift |= f[p, i] != 0.0
+                for i in range(nu):  # the controls of -J+ f, and the inner loop's offset
+                    held[p, i] = c[p, i]
+                if drift:  # -J+ f is zero where f is: c alone, without the solve
+                    pinv_mv(J[p], negated, solved)
+                    for i in range(nu):
+                        s = 0.0
+                        for j in range(m):
+                            s += G[p, i, j] * solved[j]
+                        held[p, i] = s + c[p, i]
+            _limit_row(x, lo, hi, held, True, out, p)
         finite[p] = True
         for i in range(nu):
             finite[p] &= np.isfinite(out[p, i])
