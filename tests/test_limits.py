@@ -102,8 +102,10 @@ def test_actuator_commands_keep_the_drift_part_where_it_fits():
 def test_actuator_commands_are_the_limiter_in_one_loop(limiting):
     """The runner's one call per command: G u + c limited (clipped as np.clip clips, or as
     limit_with_drift scales keeping c where there is no drift), zeroed where stopped or
-    not finite, and flagged where a control sits at its bound: bit for bit the steps it
-    fuses, NaN, infinities and one-way ranges included."""
+    not finite, and flagged where a control sits at its bound: exactly the steps it
+    fuses, NaN, infinities and one-way ranges included. Values, not zeros' signs: G u + c
+    is summed here as the loop sums it, and np.clip's choice between +0 and -0 bounds
+    is its own on each CPU's vector path."""
     rng = np.random.default_rng(3)
     x, ranges, offset = random_case(rng, B=3000, nu=3)
     G = rng.normal(0.0, 1.0, (3000, 3, 2))
@@ -112,13 +114,15 @@ def test_actuator_commands_are_the_limiter_in_one_loop(limiting):
     J, f = np.ones((3000, 3, 2)), np.zeros((3000, 3))
     stopped = rng.random(3000) < 0.1
     out, saturated, finite = actuator_commands(G, u, c, ranges, limiting, J, f, stopped)
-    ctrl = np.einsum("bij,bj->bi", G, u) + c
+    with np.errstate(invalid="ignore"):  # inf - inf: NaN, as in the loop
+        # no einsum: its sums may fuse multiply and add on some CPUs
+        ctrl = (G[:, :, 0] * u[:, None, 0] + G[:, :, 1] * u[:, None, 1]) + c
     if limiting == "clip":
         ref = np.clip(ctrl, ranges[..., 0], ranges[..., 1])
     else:
         ref = limit_with_drift(ctrl, c, ranges)[0]
-    assert_same_bits(finite, np.isfinite(ref).all(axis=-1))
+    assert (finite == np.isfinite(ref).all(axis=-1)).all()
     ref[stopped | ~finite] = 0.0
-    assert_same_bits(out, ref)
+    np.testing.assert_array_equal(out, ref)  # NaN where NaN (none survive the zeroing)
     assert (saturated == at_bound(ref, ranges)).all()
     assert (~finite).any() and (finite & ~stopped).any() and saturated.any()

@@ -269,7 +269,8 @@ def test_actuator_commands_limit_each_point_by_its_own_feed_forward():
     # drift at the 1st and the 4th, whose feed-forward (200, 200) is out of range
     f = np.array([[-90.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [-200.0, 0.0, 0.0]])
     u = np.array([[140.0, 60.0], [135.0, 45.0], [64.0, -66.9], [140.0, 60.0]])
-    ctrl = np.einsum("bij,bj->bi", G, u) + c  # (200, 80) but the 3rd, (0.1, 129.9), which fits
+    ctrl = (G[:, :, 0] * u[:, None, 0] + G[:, :, 1] * u[:, None, 1]) + c  # as the loop sums:
+    # (200, 80) but the 3rd, (0.1, 129.9), which fits
     out = actuator_commands(G, u, c, rng, "scale", J, f)[0]
     held = np.einsum("ij,j->i", G[0], np.linalg.pinv(J[0]) @ -f[0]) + c[0]
     np.testing.assert_allclose(out[0], limit_with_drift(ctrl[:1], held[None], rng)[0][0])
