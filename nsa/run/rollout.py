@@ -448,12 +448,18 @@ def _closed_loop(
         model, batch.expanded("actuator_forcerange"), batch.expanded("actuator_gainprm")
     )
 
+    maps = {
+        "actuator_map": lambda: system.actuator_map(batch, sensor.rate_noise()),
+        "control_range": lambda: system.control_range(batch),
+        "range_barrier": lambda: system.range_barrier(batch),
+    }
+
     def actuation() -> tuple:
-        """G, c, the control range (B, nu, 2) and the InputLimits they make, now."""
-        G, c = system.actuator_map(batch, sensor.rate_noise())
-        ctrlrange = system.control_range(batch)
-        bounds = (ctrlrange[..., 0], ctrlrange[..., 1])
-        return G, c, ctrlrange, InputLimits(G, c, *bounds, system.range_barrier(batch))
+        """G, c, the control range (B, nu, 2) and the InputLimits they make, now: each map
+        as read once per episode where it cannot change with the state (`fixed`)."""
+        now = (fixed[k] if k in fixed else read() for k, read in maps.items())
+        (G, c), ctrlrange, barrier = now
+        return G, c, ctrlrange, InputLimits(G, c, ctrlrange[..., 0], ctrlrange[..., 1], barrier)
 
     warnings = warning_counts.copy()  # zero after the reset: any is a failure
     failures = Failures(B)
@@ -467,9 +473,10 @@ def _closed_loop(
     seen = failures.count
     alive_ids = np.flatnonzero(~failures.diverged) if seen else None  # None: all, fast path
     sensor = Measurement(system, sensing, points)
-    # read once where no map changes with the state (System.varies_with_state), else per command
-    map_names = ("actuator_map", "control_range", "range_barrier")
-    fixed = None if any(system.varies_with_state(name) for name in map_names) else actuation()
+    # each map that cannot change with the state (System.varies_with_state) read once per
+    # episode, the others at every command; all of them once where none changes
+    fixed = {k: read() for k, read in maps.items() if not system.varies_with_state(k)}
+    constant = actuation() if len(fixed) == len(maps) else None
     tracker = Tracker(B, tolerance, system.dt, steps)
     command = np.zeros((B, model.nu))
     fault = None  # the controller's failure, if it fails as a whole
@@ -519,7 +526,7 @@ def _closed_loop(
         sensor.record(obs)
         if k % hold == 0:  # a new command; held until the next update
             sensed = sensor.read()
-            G, c, ctrlrange, limits = fixed or actuation()
+            G, c, ctrlrange, limits = constant or actuation()
             with np.errstate(all="ignore"):
                 try:  # a controller that raises fails its own run, not the sweep
                     u, events = checked_command(
