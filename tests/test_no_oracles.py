@@ -15,7 +15,7 @@ PACKAGE = Path(nsa.__file__).parent
 FORCE_FIELD = re.compile(r"^(qfrc_\w+|cfrc_\w+|actuator_force|efc_\w+|qacc\w*|cacc)$")
 ALLOWED = {
     # the plant: writes the hull's hydrodynamic forces for the coming step
-    ("systems/underwater_vehicle.py", "_apply_hydrodynamics"): "qfrc_applied",
+    ("systems/underwater_vehicle.py", "before_step"): "qfrc_applied",
     # the runner's measures (effort, saturation), after the command is given
     ("run/rollout.py", "_closed_loop"): "actuator_force",
     # a model check: the servos' loop gain, probed on a scratch MjData

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nsa.core.compiled import jit
 from nsa.core.errors import SpecError
 
 COEFFICIENTS = (
@@ -27,11 +28,36 @@ COEFFICIENTS = (
 )  # fmt: skip
 
 
+@jit
+def hull_forces(c, u, v, w, r) -> tuple[float, float, float, float]:
+    """(X, Y, Z, N) of one point at (u, v, w, r): c its coefficients (COEFFICIENTS' order).
+    The point's form of the module docstring's sums, which every caller runs (compiled)."""
+    X = c[0] * u * abs(u) + c[1] * v * r
+    Y = c[2] * v * abs(v) + c[3] * r * abs(r) + c[4] * u * v
+    Y = Y + c[5] * u * r
+    Z = c[10] * w * abs(w) + c[11] * u * w
+    N = c[6] * v * abs(v) + c[7] * r * abs(r) + c[8] * u * v
+    N = N + c[9] * u * r
+    return X, Y, Z, N
+
+
+@jit
+def _forces_rows(rows, u, v, w, r, out) -> None:
+    """hull_forces of every point into out (4, B); rows (1 or B, 12)."""
+    shared = len(rows) == 1
+    for p in range(len(u)):
+        X, Y, Z, N = hull_forces(rows[0 if shared else p], u[p], v[p], w[p], r[p])
+        out[0, p], out[1, p], out[2, p], out[3, p] = X, Y, Z, N
+
+
 @dataclass(frozen=True)
 class Hull:
-    """The coefficients, each a float or (B,) where a Batch sweeps them per simulation."""
+    """The coefficients: `c` by name, each a float or (B,) where a Batch sweeps them per
+    simulation, and `rows` (1 or B, 12), the same in COEFFICIENTS' order, as the per-point
+    code reads them."""
 
     c: dict[str, np.ndarray | float]
+    rows: np.ndarray
 
     @classmethod
     def of(cls, model, numeric_data: np.ndarray | None = None) -> Hull:
@@ -48,15 +74,12 @@ class Hull:
             if field.size[0] != 1:
                 raise SpecError(f"numeric field {name} must hold one number, not {field.size[0]}")
             c[name] = np.array(data[..., field.adr[0]], dtype=float)
-        return cls(c)
+        rows = np.stack(np.broadcast_arrays(*c.values()), axis=-1).reshape(-1, len(c))
+        return cls(c, np.ascontiguousarray(rows))
 
     def forces(self, u, v, w, r) -> tuple[np.ndarray, ...]:
-        """(X, Y, Z, N): surge, sway and heave force and yaw moment, hull axes."""
-        c = self.c
-        X = c["X_uu"] * u * np.abs(u) + c["X_vr"] * v * r
-        Y = c["Y_vv"] * v * np.abs(v) + c["Y_rr"] * r * np.abs(r) + c["Y_uv"] * u * v
-        Y = Y + c["Y_ur"] * u * r
-        Z = c["Z_ww"] * w * np.abs(w) + c["Z_uw"] * u * w
-        N = c["N_vv"] * v * np.abs(v) + c["N_rr"] * r * np.abs(r) + c["N_uv"] * u * v
-        N = N + c["N_ur"] * u * r
-        return X, Y, Z, N
+        """(X, Y, Z, N) (B,) each: surge, sway and heave force and yaw moment, hull axes."""
+        u, v, w, r = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u, v, w, r)))
+        out = np.empty((4, u.size))
+        _forces_rows(self.rows, u.ravel(), v.ravel(), w.ravel(), r.ravel(), out)
+        return tuple(out.reshape(4, *u.shape))

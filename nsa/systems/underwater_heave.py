@@ -36,9 +36,5 @@ class UnderwaterHeave(DepthPose, UnderwaterVehicle):
         "actuator": ("thruster_left", "thruster_right", "thruster_heave"),
     }
 
-    def _pose(self, sim, p: np.ndarray) -> np.ndarray:
-        q = sim.qpos
-        return np.concatenate([p, q[:, self._q["heave"], None], q[:, self._q["yaw"], None]], axis=1)
-
     def _set_other(self, q: np.ndarray, x0: np.ndarray) -> None:
         q[:, self._q["heave"]] = x0[:, 2]  # the heave slide is world-vertical: z itself

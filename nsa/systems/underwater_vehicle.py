@@ -31,42 +31,24 @@ from nsa.core.errors import SpecError
 from nsa.systems.base import Drawing, Observation, mujoco
 from nsa.systems.hydrodynamics import Hull
 from nsa.systems.planar import PlanarPose
+from nsa.systems.vehicle_motion import (
+    KINDS,
+    UNIFORM,
+    align_rows,
+    before_step_rows,
+    current_field,
+    loop_drive_rows,
+    observe_rows,
+    push_rows,
+    world_rows,
+)
 
-KINDS = ("uniform", "shear", "vortex")
 DRIFT_MODES = ("known", "estimated")
 ARROW_GRID = 9  # current arrows across the longer side of a video's framed region
 LOOP_WRENCH = {"surge": "surge force", "heave": "heave force", "yaw": "yaw moment"}
 # Each loop's axis: its entry of the velocity (u, v, w, r) and of Hull.forces (X, Y, Z, N).
 LOOP_AXIS = {"surge": 0, "heave": 2, "yaw": 3}
 RATE_OF = ("surge_speed", "sway_speed", "heave_speed", "yaw_rate")  # (u, v, w, r)
-
-
-def current_field(
-    kind: str,
-    p: np.ndarray,
-    speed: np.ndarray,
-    direction: np.ndarray,
-    width: float,
-    center: np.ndarray,
-) -> np.ndarray:
-    """The current (B, 2) at positions p (B, 2), world frame, for per-point speed and
-    direction (rad).
-
-    uniform: speed along direction. shear: along direction, its speed rising across it
-    from 0 to `speed` over about `width` (half speed on the line through the origin): w =
-    speed (1 + tanh(s / width)) / 2 d, s the coordinate across d. vortex: about `center`,
-    counter-clockwise for speed > 0, with a Lamb-Oseen-like profile whose peak, `speed`,
-    lies at radius `width`: |w| = speed (r / width) exp((1 - (r / width)^2) / 2)."""
-    if kind == "vortex":
-        r = p - center
-        rho = np.linalg.norm(r, axis=-1) / width
-        tangential = speed * np.exp((1.0 - rho**2) / 2) / width  # times r: (r / width) * ...
-        return tangential[:, None] * np.stack([-r[:, 1], r[:, 0]], axis=-1)
-    d = np.stack([np.cos(direction), np.sin(direction)], axis=-1)
-    if kind == "shear":
-        across = -d[:, 1] * p[:, 0] + d[:, 0] * p[:, 1]
-        speed = speed * (1.0 + np.tanh(across / width)) / 2
-    return speed[:, None] * d
 
 
 class UnderwaterVehicle(PlanarPose):
@@ -137,6 +119,12 @@ class UnderwaterVehicle(PlanarPose):
         joints = ("surge", "sway", *(k for k in self.loops if k == "heave"), "yaw")
         self._q = {j: int(m.joint(j).qposadr[0]) for j in joints}
         self._v = {j: int(m.joint(j).dofadr[0]) for j in joints}
+        # the per-point code's addresses of (surge, sway, heave, yaw): -1 for no heave
+        order = ("surge", "sway", "heave", "yaw")
+        self._joints = np.array([self._q.get(j, -1) for j in order])
+        self._dofs = np.array([self._v.get(j, -1) for j in order])
+        self._loop_axes = np.array([LOOP_AXIS[k] for k in self.loops])
+        self._rates = np.array([RATE_OF.index(name) for name in self.rate_names])
         self._jnt = [m.joint("surge").id, m.joint("sway").id]
         self._hull = m.body("hull").id
         self._heading = self.state_names.index("heading")
@@ -157,6 +145,7 @@ class UnderwaterVehicle(PlanarPose):
         self._gain = np.array([self.inertias[k] for k in self.loops]) / tau
         self._thrusts = np.linalg.inv(A)  # (nu, k): (X, [Z,] N) -> thrusts
         self._G = self._thrusts * self._gain  # (nu, 2), constant
+        self._G_rows = self._G[None]  # one per simulation, a read-only view (actuator_map)
         self.max_thrust = float(A[0] @ m.actuator_ctrlrange[:, 1])  # all forward, N
         # the controller's own model of the hull: the published, nominal coefficients
         self.hull = Hull.of(m)
@@ -166,8 +155,9 @@ class UnderwaterVehicle(PlanarPose):
         self._kind = self.params["current"]
         self._width = float(self.params["current_width"])
         self._center = np.asarray(self.params["current_center"], dtype=float)
-        self._speed = self._direction = None  # per simulation, from set_state
-        self._uniform = None
+        self._shape = np.array([self._width, *self._center])
+        self._speed = None  # per simulation, from set_state
+        self._water_set = None  # their current (_water), from set_state
         self._batch = None  # the Batch whose joint axes this system drives
 
     def _allocation(self) -> np.ndarray:
@@ -188,17 +178,21 @@ class UnderwaterVehicle(PlanarPose):
         return A
 
     # ---- the current -------------------------------------------------------------------
+    def _water(self, B: int) -> tuple:
+        """The current of B simulations as the per-point code reads it (its `water`,
+        nsa.systems.vehicle_motion): of the simulations set last, or still water where B
+        is another count."""
+        if self._water_set is None or len(self._speed) != B:
+            zeros = np.zeros(B)
+            return (UNIFORM, np.zeros((B, 2)), zeros, zeros, self._shape)
+        return self._water_set
+
     def current_at(self, p: np.ndarray) -> np.ndarray:
         """The current (B, 2) at positions p (B, 2) of the simulations set last."""
-        if self._speed is None or len(self._speed) != len(p):
-            return np.zeros_like(p)
-        if self._kind == "uniform":  # the same everywhere: once per set_state
-            if self._uniform is None:
-                self._uniform = current_field(
-                    self._kind, p, self._speed, self._direction, self._width, self._center
-                )
-            return self._uniform
-        return current_field(self._kind, p, self._speed, self._direction, self._width, self._center)
+        kind, uniform, speed, direction, _ = self._water(len(p))
+        if kind == UNIFORM:
+            return uniform
+        return current_field(self._kind, p, speed, direction, self._width, self._center)
 
     def drift_at_target(self, x0, target):
         x0 = np.atleast_2d(x0)
@@ -228,70 +222,33 @@ class UnderwaterVehicle(PlanarPose):
     # ---- state ---------------------------------------------------------------------------
     # In a Batch the slides' world axes are (cos a, sin a) and (-sin a, cos a), a per
     # simulation the heading at the last turn; self._ca, self._sa hold cos a, sin a, so that
-    # every read below is a few (B,) products, with no derived field (which may describe an
+    # every read below is a few products, with no derived field (which may describe an
     # earlier state) entering the pose. One MjData keeps the model's world-aligned axes.
-    def _cos_sin(self, sim) -> tuple[np.ndarray, np.ndarray] | tuple[float, float]:
-        return (self._ca, self._sa) if sim is self._batch else (1.0, 0.0)
+    def _axes(self, sim) -> tuple[np.ndarray, np.ndarray]:
+        return (self._ca, self._sa) if sim is self._batch else (np.ones(1), np.zeros(1))
 
-    def _to_world(self, sim, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(B, 2) world vector of the slide components (a, b) (B,), surge and sway."""
-        c, s = self._cos_sin(sim)
-        return np.stack([c * a - s * b, s * a + c * b], axis=-1)
+    def _world(self, sim, z: np.ndarray, surge: int, sway: int) -> np.ndarray:
+        """(B, 2) world vector of the slide components z[:, surge], z[:, sway]."""
+        c, s = self._axes(sim)
+        out = np.empty((len(z), 2))
+        world_rows(z, surge, sway, c, s, out)
+        return out
 
     def _position(self, sim) -> np.ndarray:
         """p (B, 2): the hull's centre, the slides' displacements along their axes."""
-        q = sim.qpos
-        return self._to_world(sim, q[:, self._q["surge"]], q[:, self._q["sway"]])
+        return self._world(sim, sim.qpos, self._q["surge"], self._q["sway"])
 
     def _ground_velocity(self, sim) -> np.ndarray:
         """pdot (B, 2) from the two slides and their world axes."""
-        v = sim.qvel
-        return self._to_world(sim, v[:, self._v["surge"]], v[:, self._v["sway"]])
-
-    def _current(self, sim) -> np.ndarray:
-        """The current (B, 2) at the vehicles: the uniform one needs no position."""
-        if self._kind == "uniform" and self._uniform is not None:
-            return self._uniform
-        return self.current_at(self._position(sim))
+        return self._world(sim, sim.qvel, self._v["surge"], self._v["sway"])
 
     def observe(self, sim) -> Observation:
-        p = self._position(sim)
-        x = self._pose(sim, p)
-        f = np.zeros_like(x)
-        if self.params["drift"] == "estimated" and self._batch is sim:
-            f[:, :2] = self._estimate
-        else:
-            f[:, :2] = self.current_at(p)
+        qpos = sim.qpos
+        x, f = np.empty((len(qpos), self.n)), np.empty((len(qpos), self.n))
+        estimated = self.params["drift"] == "estimated" and self._batch is sim
+        estimate = self._estimate if estimated else np.empty((0, 2))
+        observe_rows(qpos, self._joints, *self._axes(sim), self._water(len(qpos)), estimate, x, f)
         return Observation(x, self.jacobian(x), f)
-
-    def _heading_axes(self, sim) -> tuple[np.ndarray, ...]:
-        """cos and sin of the heading psi (B,), in world axes and in the slides' (of psi
-        - a: the slide-frame components of the heading's unit vector)."""
-        psi = sim.qpos[:, self._q["yaw"]]
-        cp, sp = np.cos(psi), np.sin(psi)
-        c, s = self._cos_sin(sim)
-        return cp, sp, cp * c + sp * s, sp * c - cp * s
-
-    def _pose(self, sim, p: np.ndarray) -> np.ndarray:
-        """x (B, n) from the position p (B, 2) and the other joints: (x, y, heading)."""
-        return np.concatenate([p, sim.qpos[:, self._q["yaw"], None]], axis=1)
-
-    def _water_velocity(self, sim) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
-        """(u, v, w, r) (B,) each: the velocity through the water in the hull's axes (surge,
-        sway, heave; w = 0 without a heave slide) and the yaw rate, what a DVL's water
-        track and an AHRS measure; and the heading's axes (_heading_axes). The slides'
-        velocity turned to the hull's axes, less the current (horizontal) in them."""
-        cp, sp, cd, sd = axes = self._heading_axes(sim)
-        q, w = sim.qvel, self._current(sim)
-        a, b = q[:, self._v["surge"]], q[:, self._v["sway"]]
-        u = a * cd + b * sd - (w[:, 0] * cp + w[:, 1] * sp)
-        v = b * cd - a * sd - (w[:, 1] * cp - w[:, 0] * sp)
-        heave = q[:, self._v["heave"]] if "heave" in self._v else np.zeros_like(u)
-        return (u, v, heave, q[:, self._v["yaw"]]), axes
-
-    def _on_loops(self, axes: tuple[np.ndarray, ...]) -> np.ndarray:
-        """The loops' entries (B, k) of a velocity (u, v, w, r) or a force (X, Y, Z, N)."""
-        return np.stack([axes[LOOP_AXIS[k]] for k in self.loops], axis=-1)
 
     def actuator_map(self, sim, noise=None):
         """Speed and yaw-rate loops: (X, N) = K (u - measured) - (the hull's force and
@@ -299,60 +256,55 @@ class UnderwaterVehicle(PlanarPose):
         yaw inertia) / tau, so that each rate follows its command with time constant tau;
         thrusts = A^-1 (X, N). The thrusters' lag (0.1 s) is left to the feedback. The
         measured velocity is the true one plus the sensors' `noise` (rate_names), if any."""
-        velocity, _ = self._water_velocity(sim)
-        if noise is not None:
-            measured = dict(zip(RATE_OF, velocity))
-            for name, n in zip(self.rate_names, noise.T):
-                measured[name] = measured[name] + n
-            velocity = tuple(measured.values())
-        drag = self._on_loops(self.hull.forces(*velocity))
-        c = (-self._gain * self._on_loops(velocity) - drag) @ self._thrusts.T
-        return np.broadcast_to(self._G, (len(c), *self._G.shape)), c
-
-    def _apply_hydrodynamics(self, sim) -> None:
-        """The plant: the hull's forces at the true velocity through the water, by the
-        simulations' own coefficients, as generalized forces on the slides and the hinge
-        for the coming step. The armatures give the added mass's inertia in the slides'
-        axes, which are frozen during a step, M_A (nudot + omega x nu); Kirchhoff's
-        added-mass force is M_A nudot + C_A(nu) nu, whose C_A part is in the coefficients
-        (X_vr, Y_ur, N_uv); the difference, M_A (omega x nu) = (-A11 r v, A22 r u), is
-        given back here. With a uniform, steady current all of it holds for the velocity
-        through the water, as in Fossen's (2021) model of a vehicle in a current; a
-        current that varies in space adds terms of its gradient, left out."""
-        (u, v, heave, r), (_, _, cd, sd) = self._water_velocity(sim)
-        X, Y, Z, N = self._plant.forces(u, v, heave, r)
-        X = X - self._added[..., 0] * r * v
-        Y = Y + self._added[..., 1] * r * u
-        F = sim.qfrc_applied
-        F[:, self._v["surge"]] = cd * X - sd * Y  # the hull's axes to the slides'
-        F[:, self._v["sway"]] = sd * X + cd * Y
-        F[:, self._v["yaw"]] = N
-        if "heave" in self._v:
-            F[:, self._v["heave"]] = Z
+        qpos = sim.qpos
+        B = len(qpos)
+        drive = np.empty((B, len(self.loops)))
+        loop_drive_rows(
+            qpos,
+            sim.qvel,
+            self._joints,
+            self._dofs,
+            *self._axes(sim),
+            self._water(B),
+            self.hull.rows,
+            self._gain,
+            self._loop_axes,
+            np.empty((0, 0)) if noise is None else np.ascontiguousarray(noise, dtype=float),
+            self._rates,
+            drive,
+        )
+        if len(self._G_rows) != B:
+            self._G_rows = np.broadcast_to(self._G, (B, *self._G.shape))
+        return self._G_rows, drive @ self._thrusts.T
 
     def set_state(self, sim, x0: np.ndarray) -> None:
         x0 = np.atleast_2d(x0)
         B = len(x0)
         q, v = sim.qpos, sim.qvel
-        psi = x0[:, self._heading]
+        psi = np.ascontiguousarray(x0[:, self._heading], dtype=float)
         if x0.shape[1] == len(self.initial_names):
-            self._speed, self._direction = x0[:, self.n].copy(), x0[:, self.n + 1].copy()
+            speed, direction = x0[:, self.n].copy(), x0[:, self.n + 1].copy()
         else:
-            self._speed = self._direction = np.zeros(B)
-        self._uniform = None  # the uniform current, computed once per set_state
+            speed = direction = np.zeros(B)
+        kind = KINDS.index(self._kind)
+        # the uniform current is the same everywhere: computed here, once
+        uniform = current_field(self._kind, np.zeros((B, 2)), speed, direction, 1.0, np.zeros(2))
+        self._speed = speed
+        self._water_set = (kind, uniform, speed, direction, self._shape)
         # the plant's coefficients and added mass: each simulation's own where swept
         expanded = getattr(sim, "expanded", lambda field: None)
         self._plant = Hull.of(self.model, expanded("numeric_data"))
         armature = expanded("dof_armature")
         dofs = [self._v["surge"], self._v["sway"]]
-        self._added = self.model.dof_armature[dofs] if armature is None else armature[:, dofs]
+        added = self.model.dof_armature[dofs] if armature is None else armature[:, dofs]
+        self._added = np.ascontiguousarray(added, dtype=float).reshape(-1, 2)
         if hasattr(sim, "expand"):  # a Batch: its own joint axes per simulation
             self._batch = sim
             axis = sim.expand("jnt_axis")
             self._axis_surge, self._axis_sway = axis[:, self._jnt[0]], axis[:, self._jnt[1]]
-            self._qpos, self._qvel = sim.qpos, sim.qvel  # live views, bound once
             self._estimate = np.zeros((B, 2))  # the current is unknown at the start
-            self._align(psi)
+            self._ca, self._sa = np.empty(B), np.empty(B)
+            align_rows(psi, self._ca, self._sa, self._axis_surge, self._axis_sway)
             q[:, self._q["surge"]] = self._ca * x0[:, 0] + self._sa * x0[:, 1]
             q[:, self._q["sway"]] = -self._sa * x0[:, 0] + self._ca * x0[:, 1]
         else:  # one MjData: the model's world-aligned axes
@@ -364,41 +316,44 @@ class UnderwaterVehicle(PlanarPose):
     def _set_other(self, q: np.ndarray, x0: np.ndarray) -> None:
         """Set the joints of x0's components beyond (x, y, heading): none here."""
 
-    def _align(self, psi: np.ndarray) -> None:
-        """Turn the slides to the heading psi (B,): surge along it, sway across."""
-        self._ca, self._sa = np.cos(psi), np.sin(psi)
-        self._axis_surge[:, 0], self._axis_surge[:, 1] = self._ca, self._sa
-        self._axis_sway[:, 0], self._axis_sway[:, 1] = -self._sa, self._ca
-
     def before_step(self, sim) -> None:
         """Update the observer, turn the slides to the heading (the added mass acts along
-        the hull's axes), apply the hull's hydrodynamic forces. Positions and velocities
-        are re-expressed, not changed: turning the axes by d = psi - a rotates the slide
-        components by -d. One MjData keeps its world-aligned axes and gets the forces."""
+        the hull's axes), apply the hull's hydrodynamic forces at the true velocity through
+        the water, by the simulations' own coefficients, as generalized forces on the slides
+        and the hinge for the coming step. Positions and velocities are re-expressed, not
+        changed: turning the axes by d = psi - a rotates the slide components by -d. One
+        MjData keeps its world-aligned axes and gets the forces.
+
+        The armatures give the added mass's inertia in the slides' axes, which are frozen
+        during a step, M_A (nudot + omega x nu); Kirchhoff's added-mass force is M_A nudot
+        + C_A(nu) nu, whose C_A part is in the coefficients (X_vr, Y_ur, N_uv); the
+        difference, M_A (omega x nu) = (-A11 r v, A22 r u), is given back here (_push). With
+        a uniform, steady current all of it holds for the velocity through the water, as in
+        Fossen's (2021) model of a vehicle in a current; a current that varies in space adds
+        terms of its gradient, left out."""
+        qpos, qvel, qfrc = sim.qpos, sim.qvel, sim.qfrc_applied
+        water, plant = self._water(len(qpos)), self._plant.rows
         if sim is not self._batch:
-            self._apply_hydrodynamics(sim)
+            c, s = self._axes(sim)
+            push_rows(qpos, qvel, qfrc, self._joints, self._dofs, c, s, water, plant, self._added)
             return
-        q, v = self._qpos, self._qvel
-        if self.params["drift"] == "estimated":
-            (u, *_), (cp, sp, _, _) = self._water_velocity(sim)
-            h = np.stack([cp, sp], axis=-1)  # the heading, world axes
-            pdot = self._ground_velocity(sim)
-            self._estimate += (self.dt * self.params["observer_rate"]) * (
-                pdot - u[:, None] * h - self._estimate
-            )
-        ca, sa = self._ca, self._sa
-        self._align(q[:, self._q["yaw"]])
-        # cos and sin of d from those of psi and a, without another trigonometric call
-        cd = self._ca * ca + self._sa * sa
-        sd = self._sa * ca - self._ca * sa
-        for z, (i, j) in (
-            (q, (self._q["surge"], self._q["sway"])),
-            (v, (self._v["surge"], self._v["sway"])),
-        ):
-            a, b = z[:, i].copy(), z[:, j]
-            z[:, i] = cd * a + sd * b
-            z[:, j] = -sd * a + cd * b
-        self._apply_hydrodynamics(sim)
+        estimated = self.params["drift"] == "estimated"
+        before_step_rows(
+            qpos,
+            qvel,
+            qfrc,
+            self._joints,
+            self._dofs,
+            self._ca,
+            self._sa,
+            self._axis_surge,
+            self._axis_sway,
+            water,
+            plant,
+            self._added,
+            self._estimate if estimated else np.empty((0, 2)),
+            self.dt * self.params["observer_rate"],
+        )
 
     # ---- videos --------------------------------------------------------------------------
     def render_qpos(self, sim) -> np.ndarray:
