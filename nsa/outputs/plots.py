@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 
 
 def plane_trajectories(
@@ -40,9 +41,9 @@ def plane_trajectories(
             width=0.004,
             zorder=0,
         )
-    for path in trajectory:
-        ok = np.isfinite(path[:, 0])
-        ax.plot(path[ok, 0], path[ok, 1], color="0.55", lw=0.5, alpha=0.7)
+    # one collection of every path: a line artist per run cost a millisecond each to draw
+    paths = [path[np.isfinite(path[:, 0])] for path in trajectory]
+    ax.add_collection(LineCollection(paths, colors="0.55", linewidths=0.5, alpha=0.7))
     start = trajectory[:, 0]
     end = np.array(
         [p[np.isfinite(p[:, 0])][-1] if np.isfinite(p[:, 0]).any() else p[0] for p in trajectory]

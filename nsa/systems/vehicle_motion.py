@@ -15,6 +15,7 @@ import numpy as np
 
 from nsa.core.compiled import jit, scratch
 from nsa.systems.hydrodynamics import hull_forces
+from nsa.systems.planar import pose_jacobian
 
 KINDS = ("uniform", "shear", "vortex")
 UNIFORM, SHEAR, VORTEX = range(len(KINDS))
@@ -111,9 +112,10 @@ def _water_velocity(p, q, v, joints, dofs, c, s, water):
 
 
 @jit
-def observe_rows(qpos, joints, ca, sa, water, estimate, x, f) -> None:
-    """The pose x (B, n), (x, y[, z], heading), and the drift f (B, n): the current at the
-    vehicle, or its estimate where `estimate` (B, 2) has rows."""
+def observe_rows(qpos, joints, ca, sa, water, estimate, x, J, f) -> None:
+    """The pose x (B, n), (x, y[, z], heading), its J (B, n, n - 1) (planar.pose_jacobian)
+    and the drift f (B, n): the current at the vehicle, or its estimate where `estimate`
+    (B, 2) has rows."""
     n = x.shape[1]
     for p in range(len(qpos)):
         q = qpos[p]
@@ -121,6 +123,7 @@ def observe_rows(qpos, joints, ca, sa, water, estimate, x, f) -> None:
         if joints[2] >= 0:
             x[p, 2] = q[joints[2]]
         x[p, n - 1] = q[joints[3]]
+        pose_jacobian(x[p], J[p])
         f[p, :] = 0.0
         if len(estimate):
             f[p, 0], f[p, 1] = estimate[p, 0], estimate[p, 1]
