@@ -17,6 +17,7 @@ import numpy as np
 
 from nsa.core.gl import import_mujoco
 from nsa.systems import System
+from nsa.systems.base import Batch
 
 mujoco = import_mujoco()  # through the guard: a sweep must not need OpenGL
 
@@ -51,7 +52,7 @@ def physics_step_us(system: System, x0: np.ndarray) -> float:
     pick = np.linspace(0, len(finite) - 1, min(PROBE_POINTS, len(finite))).astype(int)
     starts = x0[finite[pick]]
     probe = copy.copy(system)  # set_state may keep views of its Batch, as a lane's copy
-    batch = mujoco.batch.Batch(system.model, len(starts), nthread=1)
+    batch = Batch(system.model, len(starts), nthread=1)
     try:
         batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         probe.set_state(batch, starts)

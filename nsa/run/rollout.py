@@ -40,6 +40,7 @@ from nsa.run.lanes import default_lanes
 from nsa.run.metrics import Tracker
 from nsa.systems import System
 from nsa.systems.actuators import ForceEnvelope
+from nsa.systems.base import Batch
 
 if TYPE_CHECKING:
     from nsa.benchmark import Benchmark
@@ -433,7 +434,7 @@ def _closed_loop(
     trajectory = np.full((len(sampled), B, n), np.nan, dtype=np.float32)
     sample = 0
 
-    batch = mujoco.batch.Batch(model, B, nthread=nthread)
+    batch = Batch(model, B, nthread=nthread)
     if model_values is not None:  # before the reset: set_const may move the data
         model_values.apply(batch)
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)

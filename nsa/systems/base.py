@@ -77,6 +77,19 @@ def norms(e, components, scale, out):
         out[j] = scale[j] * np.sqrt(total)
 
 
+class Batch(mujoco.batch.Batch):
+    """mujoco.batch.Batch, each of whose MjData fields is made once, at its first read, and
+    then kept as an attribute: every field is a view of the Batch's own memory (its state
+    rows, or an output buffer copied into after every call), which stays where it is, and
+    mujoco.batch builds that view anew at each read, 7-14 us in a closed loop, where the
+    systems read several fields a step. The batch every sweep steps."""
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        value = super().__getattr__(name)  # only for MjData fields: others raise here
+        self.__dict__[name] = value
+        return value
+
+
 class OneData:
     """One MjData seen as a batch of one: `OneData(d).qpos` is `d.qpos[None]`, a live view."""
 

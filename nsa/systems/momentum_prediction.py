@@ -35,6 +35,7 @@ from nsa.control.base import InputLimits
 from nsa.core.gl import import_mujoco
 from nsa.core.linalg import bmv, solve
 from nsa.systems import so3
+from nsa.systems.base import Batch
 from nsa.systems.momentum import bind_fields
 from nsa.systems.prediction import PlantModel
 
@@ -54,7 +55,7 @@ class MomentumProbe:
     def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         batch = self._batches.get(len(q))
         if batch is None:
-            batch = mujoco.batch.Batch(self.system.model, len(q), nthread=self.nthread)
+            batch = Batch(self.system.model, len(q), nthread=self.nthread)
             batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
             bind_fields(batch)
             self._batches[len(q)] = batch

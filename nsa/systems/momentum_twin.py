@@ -28,6 +28,7 @@ import numpy as np
 from nsa.core.compiled import jit
 from nsa.core.gl import import_mujoco
 from nsa.systems import so3
+from nsa.systems.base import Batch
 from nsa.systems.momentum import FreeAttitude, bind_fields, momentum_map
 from nsa.systems.stops import stopping_speed
 
@@ -174,7 +175,7 @@ class MomentumTwin:
 def placed(system, x0: np.ndarray):
     """A Batch of the starts x0 (B, n + setup), at the position stage, with the com
     quantities (nsa.systems.momentum) and each subtree's COM filled."""
-    batch = mujoco.batch.Batch(system.model, len(x0), nthread=0)
+    batch = Batch(system.model, len(x0), nthread=0)
     batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     bind_fields(batch)
     batch.bind("subtree_com")
