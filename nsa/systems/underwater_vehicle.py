@@ -227,11 +227,6 @@ class UnderwaterVehicle(PlanarPose):
     def _axes(self, sim) -> tuple[np.ndarray, np.ndarray]:
         return (self._ca, self._sa) if sim is self._batch else (np.ones(1), np.zeros(1))
 
-    def _fields(self, sim) -> tuple[np.ndarray, np.ndarray]:
-        """qpos and qvel of `sim`: the Batch's views bound at set_state (its memory stays
-        where it is; each read of a Batch's field makes a view anew)."""
-        return self._views if sim is self._batch else (sim.qpos, sim.qvel)
-
     def _world(self, sim, z: np.ndarray, surge: int, sway: int) -> np.ndarray:
         """(B, 2) world vector of the slide components z[:, surge], z[:, sway]."""
         c, s = self._axes(sim)
@@ -248,7 +243,7 @@ class UnderwaterVehicle(PlanarPose):
         return self._world(sim, sim.qvel, self._v["surge"], self._v["sway"])
 
     def observe(self, sim) -> Observation:
-        qpos, _ = self._fields(sim)
+        qpos = sim.qpos
         B, n = len(qpos), self.n
         x, J, f = np.empty((B, n)), np.empty((B, n, n - 1)), np.empty((B, n))
         estimated = self.params["drift"] == "estimated" and self._batch is sim
@@ -262,7 +257,7 @@ class UnderwaterVehicle(PlanarPose):
         yaw inertia) / tau, so that each rate follows its command with time constant tau;
         thrusts = A^-1 (X, N). The thrusters' lag (0.1 s) is left to the feedback. The
         measured velocity is the true one plus the sensors' `noise` (rate_names), if any."""
-        qpos, qvel = self._fields(sim)
+        qpos, qvel = sim.qpos, sim.qvel
         B = len(qpos)
         drive = np.empty((B, len(self.loops)))
         loop_drive_rows(
@@ -306,7 +301,6 @@ class UnderwaterVehicle(PlanarPose):
         self._added = np.ascontiguousarray(added, dtype=float).reshape(-1, 2)
         if hasattr(sim, "expand"):  # a Batch: its own joint axes per simulation
             self._batch = sim
-            self._views = (sim.qpos, sim.qvel)
             axis = sim.expand("jnt_axis")
             self._axis_surge, self._axis_sway = axis[:, self._jnt[0]], axis[:, self._jnt[1]]
             self._estimate = np.zeros((B, 2))  # the current is unknown at the start
@@ -338,7 +332,7 @@ class UnderwaterVehicle(PlanarPose):
         a uniform, steady current all of it holds for the velocity through the water, as in
         Fossen's (2021) model of a vehicle in a current; a current that varies in space adds
         terms of its gradient, left out."""
-        (qpos, qvel), qfrc = self._fields(sim), sim.qfrc_applied
+        qpos, qvel, qfrc = sim.qpos, sim.qvel, sim.qfrc_applied
         water, plant = self._water(len(qpos)), self._plant.rows
         if sim is not self._batch:
             c, s = self._axes(sim)
