@@ -43,16 +43,21 @@ bind them (`bind_fields`) before the first call whose results are used.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from nsa.core.compiled import jit
+from nsa.core.compiled import jit, scratch
 from nsa.core.linalg import solve
 from nsa.systems import so3
 
 FIELDS = ("cdof", "cinert")
+EMPTY_CINERT = (
+    "cinert is empty: bind the fields (bind_fields) and run the position stage "
+    "(batch.forward(stage=mjSTAGE_POS) or batch.step(stage=mjSTAGE_POS)) first"
+)
 
 
 def bind_fields(batch) -> None:
@@ -126,30 +131,42 @@ def angular_momentum_matrix(
 
 
 @jit
-def _momentum_columns(cdof, cinert, bodies, parent, dofs, body, A) -> None:
-    """Per point: the tree's composite inertias, children into parents (bodies are listed
-    parents first), then column dofs[j] of A is I_rot w + c x v of body[j]'s composite
-    inertia I = [Ixx Iyy Izz Ixy Ixz Iyz, cx cy cz, m] (c = m d) moving along that dof's
-    axis [w; v] (mju_mulInertVec). One compiled loop over the points: in numpy the same
-    arithmetic is some fifty calls on (B,) columns, 1.1 ms a step for 2,000 floating arms."""
+def _momentum_point(cdof, cinert, bodies, parent, dofs, body, comp, A) -> None:
+    """One point's columns of A, A[:, j] for dof dofs[j], into A (3, len(dofs)), from its
+    cdof (nv, 6) and cinert (nbody, 10); comp (nbody, 10) is scratch. The tree's composite
+    inertias, children into parents (bodies are listed parents first), then column j is
+    I_rot w + c x v of body[j]'s composite inertia I = [Ixx Iyy Izz Ixy Ixz Iyz, cx cy cz,
+    m] (c = m d) moving along that dof's axis [w; v] (mju_mulInertVec)."""
     nb = len(bodies)
-    comp = np.empty((nb, 10))
+    for k in range(nb):
+        for e in range(10):
+            comp[k, e] = cinert[bodies[k], e]
+    for k in range(nb - 1, 0, -1):
+        for e in range(10):
+            comp[parent[k], e] += comp[k, e]
+    for j in range(len(dofs)):
+        b, d = body[j], dofs[j]  # indexed, not sliced: a view per column costs more
+        i0, i1, i2, i3, i4 = comp[b, 0], comp[b, 1], comp[b, 2], comp[b, 3], comp[b, 4]
+        i5, i6, i7, i8 = comp[b, 5], comp[b, 6], comp[b, 7], comp[b, 8]
+        w0, w1, w2 = cdof[d, 0], cdof[d, 1], cdof[d, 2]
+        v0, v1, v2 = cdof[d, 3], cdof[d, 4], cdof[d, 5]
+        A[0, j] = i0 * w0 + i3 * w1 + i4 * w2 + (i7 * v2 - i8 * v1)
+        A[1, j] = i3 * w0 + i1 * w1 + i5 * w2 + (i8 * v0 - i6 * v2)
+        A[2, j] = i4 * w0 + i5 * w1 + i2 * w2 + (i6 * v1 - i7 * v0)
+
+
+@jit
+def _momentum_columns(cdof, cinert, bodies, parent, dofs, body, A) -> None:
+    """_momentum_point of every point, its columns placed at their dofs of A (B, 3, nv).
+    One compiled loop over the points: in numpy the same arithmetic is some fifty calls on
+    (B,) columns, 1.1 ms a step for 2,000 floating arms."""
+    comp = np.empty((len(bodies), 10))
+    columns = np.empty((3, len(dofs)))
     for p in range(cdof.shape[0]):
-        for k in range(nb):
-            for e in range(10):
-                comp[k, e] = cinert[p, bodies[k], e]
-        for k in range(nb - 1, 0, -1):
-            for e in range(10):
-                comp[parent[k], e] += comp[k, e]
+        _momentum_point(cdof[p], cinert[p], bodies, parent, dofs, body, comp, columns)
         for j in range(len(dofs)):
-            b, d = body[j], dofs[j]  # indexed, not sliced: a view per column costs more
-            i0, i1, i2, i3, i4 = comp[b, 0], comp[b, 1], comp[b, 2], comp[b, 3], comp[b, 4]
-            i5, i6, i7, i8 = comp[b, 5], comp[b, 6], comp[b, 7], comp[b, 8]
-            w0, w1, w2 = cdof[p, d, 0], cdof[p, d, 1], cdof[p, d, 2]
-            v0, v1, v2 = cdof[p, d, 3], cdof[p, d, 4], cdof[p, d, 5]
-            A[p, 0, d] = i0 * w0 + i3 * w1 + i4 * w2 + (i7 * v2 - i8 * v1)
-            A[p, 1, d] = i3 * w0 + i1 * w1 + i5 * w2 + (i8 * v0 - i6 * v2)
-            A[p, 2, d] = i4 * w0 + i5 * w1 + i2 * w2 + (i6 * v1 - i7 * v0)
+            for i in range(3):
+                A[p, i, dofs[j]] = columns[i, j]
 
 
 def momentum_map(batch, layout: MomentumLayout) -> tuple[np.ndarray, np.ndarray]:
@@ -161,10 +178,7 @@ def momentum_map(batch, layout: MomentumLayout) -> tuple[np.ndarray, np.ndarray]
     """
     cdof, cinert = batch.cdof, batch.cinert
     if not np.all(cinert[:, layout.root, 9] > 0):
-        raise RuntimeError(
-            "cinert is empty: bind the fields (bind_fields) and run the position stage "
-            "(batch.forward(stage=mjSTAGE_POS) or batch.step(stage=mjSTAGE_POS)) first"
-        )
+        raise RuntimeError(EMPTY_CINERT)
     # the free joint's linear columns are zero about the COM (module docstring): skipped
     A = angular_momentum_matrix(layout, cdof, cinert, np.r_[layout.free[3:], layout.shape])
     return A[:, :, layout.free[3:]], A[:, :, layout.shape]
@@ -191,6 +205,30 @@ def body_rate_jacobian(
     if cols is not None:
         A_s = A_s[:, :, cols]
     return -solve.batch(A_w, A_s)
+
+
+@jit
+def _attitude_rows(qpos, quat_at, cdof, cinert, root, bodies, parent, dofs, body, phi, Jb, S, c):
+    """FreeAttitude.observe's per-point part, of every point: phi (B, 3) of the root's
+    quaternion qpos[p, quat_at : quat_at + 4]; J_b (B, 3, k) = -A_w^-1 A_s, from the
+    momentum columns `dofs` (the free joint's three angular ones, then the k steering
+    joints'); and so3.right_inv_parts of phi, S (B, 3, 3) and c (B,). False, at once, where
+    a point's cinert is empty (momentum_map's check)."""
+    k = Jb.shape[2]
+    comp = np.empty((len(bodies), 10))
+    A, A_w, A_s, X = scratch((3, 3 + k)), scratch((3, 3)), scratch((3, k)), scratch((3, k))
+    for p in range(len(qpos)):
+        if not cinert[p, root, 9] > 0:
+            return False
+        so3.to_rotvec(qpos[p, quat_at : quat_at + 4], phi[p])
+        _momentum_point(cdof[p], cinert[p], bodies, parent, dofs, body, comp, A)
+        A_w[:], A_s[:] = A[:, :3], A[:, 3:]
+        solve(A_w, A_s, X)
+        for i in range(3):
+            for j in range(k):
+                Jb[p, i, j] = -X[i, j]
+        c[p] = so3.right_inv_parts(phi[p], S[p])
+    return True
 
 
 @dataclass(frozen=True)
@@ -230,13 +268,30 @@ class FreeAttitude:
         return body_rate_jacobian(A_w, A_s, self.cols), np.linalg.inv(A_w)
 
     def observe(self, sim) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(phi (B, 3), J (B, 3, k), f (B, 3)) at the batch's current position stage."""
-        quat = sim.qpos[:, self.qpos_root + 3 : self.qpos_root + 7]
-        phi = so3.quat_to_rotvec(quat)
-        A_w, A_s = momentum_map(sim, self.layout)
-        Jb = body_rate_jacobian(A_w, A_s, self.cols)  # body frame
-        qvel = sim.qvel
+        """(phi (B, 3), J (B, 3, k), f (B, 3)) at the batch's current position stage. The
+        products with J_r^-1 and J_b are numpy's (BLAS and einsum): a loop sums their
+        terms otherwise, and would move every result of the floating systems at rounding
+        level (so3.right_jacobian_inv_of)."""
+        qpos, qvel, layout = sim.qpos, sim.qvel, self.layout
+        B, k = len(qpos), len(self.cols)
+        phi, Jb, S, c = np.empty((B, 3)), np.empty((B, 3, k)), np.empty((B, 3, 3)), np.empty(B)
+        if not _attitude_rows(
+            qpos, self.qpos_root + 3, sim.cdof, sim.cinert, layout.root, layout.bodies,
+            layout.parent, self._columns, self._column_bodies, phi, Jb, S, c,
+        ):  # fmt: skip
+            raise RuntimeError(EMPTY_CINERT)
         w = qvel[:, self.dof_root + 3 : self.dof_root + 6]  # body frame (MuJoCo's free joint)
         drift = w - np.einsum("bij,bj->bi", Jb, qvel[:, self.dofs])
-        Jri = so3.right_jacobian_inv(phi)
+        Jri = so3.right_jacobian_inv_of(S, c)
         return phi, Jri @ Jb, np.einsum("bij,bj->bi", Jri, drift)
+
+    @functools.cached_property
+    def _columns(self) -> np.ndarray:
+        """The momentum columns observe reads: the free joint's angular dofs, then the
+        steering joints'."""
+        return np.r_[self.layout.free[3:], self.layout.shape[self.cols]]
+
+    @functools.cached_property
+    def _column_bodies(self) -> np.ndarray:
+        layout = self.layout
+        return layout.dof_body[np.searchsorted(layout.tree_dofs, self._columns)]

@@ -28,7 +28,7 @@ def _norm3(v) -> float:
 
 
 @jit
-def _to_rotvec(q, phi) -> None:
+def to_rotvec(q, phi) -> None:
     """phi (3,) of the unit quaternion q (4,), angle in [0, pi]."""
     sign = -1.0 if q[0] < 0 else 1.0  # w >= 0: the short way round
     w = sign * q[0]
@@ -71,7 +71,7 @@ def _error(target, x, e):
         qx[i] *= -1.0  # the conjugate: R(x)^T
     _to_quat(target, qt)
     _mul(qx, qt, q)
-    _to_rotvec(q, e)
+    to_rotvec(q, e)
 
 
 @kernel("void(f8[:], f8[:], f8[:])", "(k),(k)->(k)")
@@ -82,7 +82,7 @@ def _product(a, b, out):
 @jit
 def _rotvec_rows(q, phi) -> None:
     for p in range(len(q)):
-        _to_rotvec(q[p], phi[p])
+        to_rotvec(q[p], phi[p])
 
 
 @jit
@@ -134,17 +134,36 @@ def error(target: np.ndarray, x: np.ndarray) -> np.ndarray:
     return _error.batch(np.asarray(target, dtype=float), np.asarray(x, dtype=float))
 
 
-def skew(v: np.ndarray) -> np.ndarray:
-    """[v] (..., 3, 3) with [v] a = v x a."""
-    z = np.zeros_like(v[..., 0])
-    return np.stack(
-        [
-            np.stack([z, -v[..., 2], v[..., 1]], -1),
-            np.stack([v[..., 2], z, -v[..., 0]], -1),
-            np.stack([-v[..., 1], v[..., 0], z], -1),
-        ],
-        axis=-2,
-    )
+AT_PI = 1 / np.pi**2  # c of right_jacobian_inv at theta = pi: the limit
+
+
+@jit
+def right_inv_parts(phi, S) -> float:
+    """[phi] into S (3, 3), and c of J_r(phi)^-1 = I + [phi]/2 + c [phi]^2 (right_jacobian_inv)
+    for one rotation vector phi (3,)."""
+    S[0, 0], S[0, 1], S[0, 2] = 0.0, -phi[2], phi[1]
+    S[1, 0], S[1, 1], S[1, 2] = phi[2], 0.0, -phi[0]
+    S[2, 0], S[2, 1], S[2, 2] = -phi[1], phi[0], 0.0
+    theta = _norm3(phi)
+    if theta > 1e-4:
+        c = 1 / (theta * theta) - (1 + np.cos(theta)) / (2 * theta * np.sin(theta))
+    else:
+        c = 1 / 12 + theta * theta / 720
+    return c if np.isfinite(c) else AT_PI
+
+
+@jit
+def _right_inv_parts_rows(phi, S, c) -> None:
+    for p in range(len(phi)):
+        c[p] = right_inv_parts(phi[p], S[p])
+
+
+def right_jacobian_inv_of(S: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """J_r^-1 (..., 3, 3) = I + S/2 + c S^2 from right_inv_parts' S (..., 3, 3) and c (...,).
+    The product S S is numpy's (BLAS), not written per point: a loop sums its three terms
+    otherwise than BLAS does, and moves every result of the floating systems at rounding
+    level."""
+    return np.eye(3) + 0.5 * S + c[..., None, None] * (S @ S)
 
 
 def right_jacobian_inv(phi: np.ndarray) -> np.ndarray:
@@ -152,11 +171,8 @@ def right_jacobian_inv(phi: np.ndarray) -> np.ndarray:
     R = exp([phi]) (Rdot = R [w]). J_r^-1 = I + [phi]/2 + c [phi]^2 with
     c = 1/theta^2 - (1 + cos theta) / (2 theta sin theta): finite up to theta = pi (c -> 1/pi^2),
     infinite at theta = 2 pi, which the log (theta <= pi) never gives; c -> 1/12 at 0."""
-    theta = np.linalg.norm(phi, axis=-1)
-    big = theta > 1e-4
-    t = np.where(big, theta, 1.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = np.where(big, 1 / t**2 - (1 + np.cos(t)) / (2 * t * np.sin(t)), 1 / 12 + theta**2 / 720)
-    c = np.where(np.isfinite(c), c, 1 / np.pi**2)  # exactly pi: the limit
-    S = skew(phi)
-    return np.eye(3) + 0.5 * S + c[..., None, None] * (S @ S)
+    phi = np.asarray(phi, dtype=float)
+    flat = np.ascontiguousarray(phi.reshape(-1, 3))
+    S, c = np.empty((len(flat), 3, 3)), np.empty(len(flat))
+    _right_inv_parts_rows(flat, S, c)
+    return right_jacobian_inv_of(S.reshape(*phi.shape[:-1], 3, 3), c.reshape(phi.shape[:-1]))
