@@ -145,7 +145,7 @@ class UnderwaterVehicle(PlanarPose):
         self._gain = np.array([self.inertias[k] for k in self.loops]) / tau
         self._thrusts = np.linalg.inv(A)  # (nu, k): (X, [Z,] N) -> thrusts
         self._G = self._thrusts * self._gain  # (nu, 2), constant
-        self._G_rows = self._G[None]  # one per simulation, a read-only view (actuator_map)
+        self._G_rows = np.broadcast_to(self._G, (1, *self._G.shape))  # per simulation, read-only
         self.max_thrust = float(A[0] @ m.actuator_ctrlrange[:, 1])  # all forward, N
         # the controller's own model of the hull: the published, nominal coefficients
         self.hull = Hull.of(m)
@@ -156,8 +156,7 @@ class UnderwaterVehicle(PlanarPose):
         self._width = float(self.params["current_width"])
         self._center = np.asarray(self.params["current_center"], dtype=float)
         self._shape = np.array([self._width, *self._center])
-        self._speed = None  # per simulation, from set_state
-        self._water_set = None  # their current (_water), from set_state
+        self._water_set = None  # the current of the simulations set last (_water)
         self._batch = None  # the Batch whose joint axes this system drives
 
     def _allocation(self) -> np.ndarray:
@@ -182,7 +181,7 @@ class UnderwaterVehicle(PlanarPose):
         """The current of B simulations as the per-point code reads it (its `water`,
         nsa.systems.vehicle_motion): of the simulations set last, or still water where B
         is another count."""
-        if self._water_set is None or len(self._speed) != B:
+        if self._water_set is None or len(self._water_set[1]) != B:
             zeros = np.zeros(B)
             return (UNIFORM, np.zeros((B, 2)), zeros, zeros, self._shape)
         return self._water_set
@@ -288,9 +287,10 @@ class UnderwaterVehicle(PlanarPose):
         else:
             speed = direction = np.zeros(B)
         kind = KINDS.index(self._kind)
-        # the uniform current is the same everywhere: computed here, once
-        uniform = current_field(self._kind, np.zeros((B, 2)), speed, direction, 1.0, np.zeros(2))
-        self._speed = speed
+        if kind == UNIFORM:  # the same everywhere: computed here, once
+            uniform = current_field("uniform", np.zeros((B, 2)), speed, direction, 1.0, (0, 0))
+        else:
+            uniform = np.zeros((B, 2))  # not read
         self._water_set = (kind, uniform, speed, direction, self._shape)
         # the plant's coefficients and added mass: each simulation's own where swept
         expanded = getattr(sim, "expanded", lambda field: None)
@@ -328,10 +328,10 @@ class UnderwaterVehicle(PlanarPose):
         The armatures give the added mass's inertia in the slides' axes, which are frozen
         during a step, M_A (nudot + omega x nu); Kirchhoff's added-mass force is M_A nudot
         + C_A(nu) nu, whose C_A part is in the coefficients (X_vr, Y_ur, N_uv); the
-        difference, M_A (omega x nu) = (-A11 r v, A22 r u), is given back here (_push). With
-        a uniform, steady current all of it holds for the velocity through the water, as in
-        Fossen's (2021) model of a vehicle in a current; a current that varies in space adds
-        terms of its gradient, left out."""
+        difference, M_A (omega x nu) = (-A11 r v, A22 r u), is given back here
+        (vehicle_motion._push). With a uniform, steady current all of it holds for the
+        velocity through the water, as in Fossen's (2021) model of a vehicle in a current; a
+        current that varies in space adds terms of its gradient, left out."""
         qpos, qvel, qfrc = sim.qpos, sim.qvel, sim.qfrc_applied
         water, plant = self._water(len(qpos)), self._plant.rows
         if sim is not self._batch:
