@@ -47,6 +47,7 @@ from timing import spread
 
 from nsa.benchmark import benchmark_path, load_benchmark
 from nsa.control.limits import limit_controls
+from nsa.run import rollout as rollout_module
 from nsa.run.lanes import default_lanes
 from nsa.run.rollout import rollout
 from nsa.suite import SingleSim
@@ -141,7 +142,7 @@ class StepTimer:
     """A Batch whose step() calls are timed, so that the closed loop's physics can be told
     from its Python: everything else passes through to the Batch itself."""
 
-    real = mujoco.batch.Batch
+    real = rollout_module.Batch  # the sweep's Batch (nsa.systems.base.Batch)
     seconds = 0.0  # in step(), since the last reset, over every instance
 
     def __init__(self, *args, **kwargs):
@@ -169,11 +170,11 @@ def closed_loop_physics(system, benchmark, label, x0, horizon):
 
     def physics() -> float:
         StepTimer.seconds = 0.0
-        mujoco.batch.Batch = StepTimer  # rollout builds its Batch through this name
+        rollout_module.Batch = StepTimer  # the closed loop builds its Batch by this name
         try:
             run()
         finally:
-            mujoco.batch.Batch = StepTimer.real
+            rollout_module.Batch = StepTimer.real
         return StepTimer.seconds
 
     return physics
