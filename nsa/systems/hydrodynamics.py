@@ -42,11 +42,17 @@ def hull_forces(c, u, v, w, r) -> tuple[float, float, float, float]:
 
 
 @jit
+def row_of(rows, p):
+    """Simulation p's row of per-simulation values `rows` (1 or B, ...): its own, or the
+    one that all share."""
+    return rows[0 if len(rows) == 1 else p]
+
+
+@jit
 def _forces_rows(rows, u, v, w, r, out) -> None:
     """hull_forces of every point into out (4, B); rows (1 or B, 12)."""
-    shared = len(rows) == 1
     for p in range(len(u)):
-        X, Y, Z, N = hull_forces(rows[0 if shared else p], u[p], v[p], w[p], r[p])
+        X, Y, Z, N = hull_forces(row_of(rows, p), u[p], v[p], w[p], r[p])
         out[0, p], out[1, p], out[2, p], out[3, p] = X, Y, Z, N
 
 

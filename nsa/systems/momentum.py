@@ -104,6 +104,10 @@ class MomentumLayout:
         dof_body = np.array([where[int(model.dof_bodyid[d])] for d in dofs])
         return cls(root_id, bodies, parent, free, shape, dofs, dof_body)
 
+    def body_of(self, dofs: np.ndarray) -> np.ndarray:
+        """The body of each of the tree's `dofs`, as positions in `bodies`."""
+        return self.dof_body[np.searchsorted(self.tree_dofs, dofs)]
+
     def dofs(self, model: mujoco.MjModel, joints) -> np.ndarray:
         """The dof indices of the named (1-dof) joints, as positions in `shape`."""
         adr = [int(model.joint(j).dofadr[0]) for j in joints]
@@ -123,7 +127,7 @@ def angular_momentum_matrix(
     tree is about the same point, the tree's COM, so the inertias add as they are.
     """
     dofs = layout.tree_dofs if dofs is None else np.asarray(dofs)
-    body = layout.dof_body[np.searchsorted(layout.tree_dofs, dofs)]
+    body = layout.body_of(dofs)
     A = np.zeros((len(cdof), 3, cdof.shape[1]))
     cdof, cinert = np.ascontiguousarray(cdof), np.ascontiguousarray(cinert)
     _momentum_columns(cdof, cinert, layout.bodies, layout.parent, dofs, body, A)
@@ -293,5 +297,4 @@ class FreeAttitude:
 
     @functools.cached_property
     def _column_bodies(self) -> np.ndarray:
-        layout = self.layout
-        return layout.dof_body[np.searchsorted(layout.tree_dofs, self._columns)]
+        return self.layout.body_of(self._columns)

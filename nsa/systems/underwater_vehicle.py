@@ -186,13 +186,6 @@ class UnderwaterVehicle(PlanarPose):
             return (UNIFORM, np.zeros((B, 2)), zeros, zeros, self._shape)
         return self._water_set
 
-    def current_at(self, p: np.ndarray) -> np.ndarray:
-        """The current (B, 2) at positions p (B, 2) of the simulations set last."""
-        kind, uniform, speed, direction, _ = self._water(len(p))
-        if kind == UNIFORM:
-            return uniform
-        return current_field(self._kind, p, speed, direction, self._width, self._center)
-
     def drift_at_target(self, x0, target):
         x0 = np.atleast_2d(x0)
         if x0.shape[1] < len(self.initial_names):

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from nsa.core.compiled import jit, scratch
-from nsa.systems.hydrodynamics import hull_forces
+from nsa.systems.hydrodynamics import hull_forces, row_of
 from nsa.systems.planar import pose_jacobian
 
 KINDS = ("uniform", "shear", "vortex")
@@ -145,7 +145,7 @@ def loop_drive_rows(qpos, qvel, joints, dofs, ca, sa, water, hull, gain, axes, n
         if len(noise):
             for j in range(len(rates)):
                 vel[rates[j]] = vel[rates[j]] + noise[p, j]
-        row = hull[0 if len(hull) == 1 else p]
+        row = row_of(hull, p)
         force[0], force[1], force[2], force[3] = hull_forces(row, vel[0], vel[1], vel[2], vel[3])
         for j in range(len(axes)):
             out[p, j] = -gain[j] * vel[axes[j]] - force[axes[j]]
@@ -156,8 +156,8 @@ def _push(p, q, v, F, joints, dofs, c, s, water, plant, added) -> None:
     """The plant's hydrodynamic forces on simulation p at its true velocity through the
     water, as generalized forces F on its slides and hinges (UnderwaterVehicle.before_step)."""
     (u, sway, heave, r), (_, _, cd, sd) = _water_velocity(p, q, v, joints, dofs, c, s, water)
-    X, Y, Z, N = hull_forces(plant[0 if len(plant) == 1 else p], u, sway, heave, r)
-    m = added[0 if len(added) == 1 else p]
+    X, Y, Z, N = hull_forces(row_of(plant, p), u, sway, heave, r)
+    m = row_of(added, p)
     X = X - m[0] * r * sway
     Y = Y + m[1] * r * u
     F[dofs[0]] = cd * X - sd * Y  # the hull's axes to the slides'
