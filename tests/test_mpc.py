@@ -148,6 +148,23 @@ def test_the_planner_never_returns_a_plan_dearer_than_its_nominal():
     np.testing.assert_array_equal(nominal[:, 0], into_limits(nsa[:, None], limits)[:, 0])
 
 
+def test_near_the_goal_the_samples_are_as_small_as_the_inputs_it_needs():
+    """0.1-0.3 m from the target along the heading and 5-15 deg off its heading, the goal
+    needs a slow drive and a slow turn. Samples at the scale of the inputs that would take
+    the error away over the plan find a plan far cheaper than NSA's nominal. Samples at
+    the scale of the wheels' range turn so fast that the null weight rejects them all
+    (docs/method.md, "NSA-MPC", "The samples' scale")."""
+    r, heading = np.array([0.1, -0.2, 0.3, -0.2]), np.radians([-10.0, 5.0, -15.0, 12.0])
+    x = np.column_stack([r * np.cos(heading), r * np.sin(heading), heading])
+    e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
+
+    def cost(controller):
+        model = UNICYCLE.prediction(None, TARGET, 0.02)
+        return controller.plan(e, J, np.zeros_like(e), wheel_limits(x), model)[1]
+
+    assert (cost(NSAMPC(**NSA_GAINS)) < 0.7 * cost(NSAMPC(**NSA_GAINS, iterations=0))).all()
+
+
 @pytest.mark.parametrize(
     "bad",
     [

@@ -12,7 +12,8 @@ projector onto the null space of J+ at each predicted state,
 weighs the part of the error that no input can reduce now `1 + avoid` times (docs/method.md,
 "NSA-MPC"). The planner is predictive sampling (Howell et al. 2022, MuJoCo MPC): from a
 nominal plan, `iterations` rounds each try `samples` plans around the best so far, spread
-over `spread` of each input's range and `shrink`ing each round, and keep the cheapest; the
+over `spread` times the input that would take the error away over the plan (at most half
+its range; sample_scale), `shrink`ing each round, and keep the cheapest; the
 nominal is the base law (IKC for `mpc`, NSA for `nsa_mpc`) run on the model, and every
 plan is followed by that law over a `tail`, its cost to go. A plan is never dearer than its
 nominal on the model (elitism), and the last command's plan, moved on by the time since
@@ -113,6 +114,18 @@ def input_scale(limits: InputLimits | None, B: int, m: int) -> np.ndarray:
         bottom = np.where(G > 0, lo / G, np.where(G < 0, hi / G, -np.inf)).max(axis=1)
         half = (top - bottom) / 2
     return np.where(np.isfinite(half) & (half > 0), half, 1.0)
+
+
+def sample_scale(e, J, K, limits: InputLimits | None, plan_horizon: float) -> np.ndarray:
+    """(B, m): the scale of each input's samples. It is the input that, alone, would move
+    lambda = K e by its own length over the plan, |lambda| / (|K J_j| plan_horizon). Where
+    that is more than half the input's admissible range (input_scale), the half range is
+    used instead. The samples' size then follows the error, input by input."""
+    lam = np.linalg.norm(e * K, axis=-1)[:, None]
+    reach = np.linalg.norm(K[:, None] * J, axis=1) * plan_horizon  # (B, m)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cover = np.where(reach > 0, lam / reach, np.inf)
+    return np.minimum(cover, input_scale(limits, *reach.shape))
 
 
 def into_limits(U: np.ndarray, limits: InputLimits) -> np.ndarray:
@@ -293,10 +306,7 @@ class Planning:
             best_cost = np.where(better, costs[:, 0], best_cost)
             age[better] = last_age[better]
             kept &= ~better
-        # Near the goal the inputs it needs are small: the spread shrinks with |lambda| below 1
-        # (lambda in the cost's units), so that sampling does not dither about the target.
-        near = np.minimum(1.0, np.linalg.norm(e * K, axis=-1))[:, None]
-        sigma = self.spread * (near * input_scale(limits, B, m))[:, None, None, :]
+        sigma = self.spread * sample_scale(e, J, K, limits, self.plan_horizon)[:, None, None]
         table = perturbations(self.seed, self.iterations, self.samples, H, m)
         for noise in table:
             ran, costs = run(limited(best[:, None] + sigma * noise), self.samples)
