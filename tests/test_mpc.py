@@ -52,8 +52,8 @@ def test_the_weighted_value_weighs_the_null_part_of_lambda():
 
 def test_a_plan_scored_early_costs_what_the_plan_cut_there_costs():
     """The cost up to knot `end` (a run scored then: a jump's touchdown) is the cost of the
-    plan cut at that knot, its error there the terminal one, weighed without the null
-    weight where the run is scored there."""
+    plan cut at that knot, its error there the terminal one. Where the run is scored
+    there, no term carries the null weight: the plan sees the rest of the run."""
     E, Js, U = RNG.normal(size=(9, 3)), RNG.normal(size=(9, 3, 2)), RNG.normal(size=(8, 2))
     weights, K = np.array([0.1, 1.0, 2.0, 0.5, 3.0]), np.ones(3)
     for end in (1, 4, 8):
@@ -61,12 +61,11 @@ def test_a_plan_scored_early_costs_what_the_plan_cut_there_costs():
         np.testing.assert_allclose(plan_cost.batch(E, Js, U, K, weights, float(end), 0.0), cut)
     whole = plan_cost.batch(E, Js, U, K, weights, 8.0, 0.0)
     assert plan_cost.batch(E, Js, U, K, weights, 4.0, 0.0) != whole
-    # scored at the end: the terminal error weighed as the run is judged, no null weight
-    end_v = weighted_v.batch(E[4], Js[4], K, 0.0) - weighted_v.batch(E[4], Js[4], K, 3.0)
-    np.testing.assert_allclose(
-        plan_cost.batch(E, Js, U, K, weights, 4.0, 1.0),
-        plan_cost.batch(E, Js, U, K, weights, 4.0, 0.0) + weights[2] * end_v,
-    )
+    # scored at the end: the cost of the same plan with no null weight anywhere
+    no_null = np.array([*weights[:4], 0.0])
+    scored = plan_cost.batch(E, Js, U, K, weights, 4.0, 1.0)
+    np.testing.assert_array_equal(scored, plan_cost.batch(E, Js, U, K, no_null, 4.0, 0.0))
+    assert scored < plan_cost.batch(E, Js, U, K, weights, 4.0, 0.0)
 
 
 @pytest.mark.parametrize("constrain", [True, False])

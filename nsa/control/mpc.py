@@ -76,17 +76,17 @@ def plan_cost(E, Js, U, K, weights, end, scored, cost):
     """C of one plan: errors E (H + 1, n) and J (H + 1, n, m) at its knots and its end,
     inputs U (H, m); weights = (h, running, terminal, effort, avoid). It counts the knots
     up to `end` (<= H). Where the run is `scored` there (nonzero: a jump's touchdown),
-    E[end] is the error it is judged by, and the terminal cost is V without the null
-    weight: with no future left, no null space is to be avoided."""
+    E[end] is the error it is judged by and the plan sees the whole rest of the run, so
+    no V in it carries the null weight: the weight stands for what lies beyond the plan
+    (docs/method.md, "A run scored before the window ends"), and nothing does."""
     h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
+    null = avoid if scored == 0.0 else 0.0
     H = min(U.shape[0], int(end))
     v = scratch(1)
     total = 0.0
     for k in range(1, H + 1):
-        weighted_v(E[k], Js[k], K, avoid, v)
+        weighted_v(E[k], Js[k], K, null, v)
         total += running * h * v[0]
-    if scored != 0.0:
-        weighted_v(E[H], Js[H], K, 0.0, v)
     total += terminal * v[0]
     for k in range(H):
         for j in range(U.shape[1]):
