@@ -151,8 +151,9 @@ def test_near_the_goal_the_samples_are_as_small_as_the_inputs_it_needs():
     """0.1-0.3 m from the target along the heading and 5-15 deg off its heading, the goal
     needs a slow drive and a slow turn. Samples at the scale of the inputs that would take
     the error away over the plan find a plan far cheaper than NSA's nominal. Samples at
-    the scale of the wheels' range turn so fast that the null weight rejects them all
-    (docs/method.md, "NSA-MPC", "The samples' scale")."""
+    the scale of the wheels' range (the rule this replaced) turn so fast that the null
+    weight rejects nearly all of them: 0.53-0.98 of the nominal here (docs/method.md,
+    "NSA-MPC", "The samples' scale")."""
     r, heading = np.array([0.1, -0.2, 0.3, -0.2]), np.radians([-10.0, 5.0, -15.0, 12.0])
     x = np.column_stack([r * np.cos(heading), r * np.sin(heading), heading])
     e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
