@@ -19,7 +19,8 @@ import sys
 import numpy as np
 
 from nsa.benchmark import benchmark_path, load_benchmark
-from nsa.control.mpc import input_scale, into_limits
+from nsa.control.limits import into_limits
+from nsa.control.mpc import input_scale
 from nsa.core.errors import BenchmarkError
 from nsa.run.rollout import rollout
 from nsa.systems import get_system, system_names

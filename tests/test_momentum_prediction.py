@@ -10,7 +10,7 @@ import pytest
 
 from nsa.benchmark import benchmark_path, load_benchmark
 from nsa.control import NSAMPC, InputLimits
-from nsa.control.mpc import into_limits
+from nsa.control.limits import into_limits
 from nsa.control.passive import Passive
 from nsa.model_error import prediction_error
 from nsa.run.rollout import rollout

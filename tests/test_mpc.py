@@ -5,7 +5,8 @@ import pytest
 
 from nsa.benchmark import benchmark_path, default_benchmark, load_benchmark
 from nsa.control import IKC, MPC, NSA, NSAMPC, InputLimits, controller_class
-from nsa.control.mpc import into_limits, plan_cost, weighted_v
+from nsa.control.limits import into_limits
+from nsa.control.mpc import plan_cost, weighted_v
 from nsa.core.errors import ControllerError
 from nsa.core.linalg import bmv, null_direction
 from nsa.model_error import prediction_error

@@ -11,10 +11,15 @@ bits either way (tests/test_limits.py checks it against the written-out numpy).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from nsa.core.compiled import jit, scratch
 from nsa.core.linalg import pinv_mv
+
+if TYPE_CHECKING:
+    from nsa.control.base import InputLimits
 
 # How the runner brings a command into the actuators' ranges (actuator_commands): scaled down
 # (its feed-forward kept where that fits), or clipped per actuator.
@@ -88,19 +93,39 @@ def _scale_feedback(x, a, lo, hi, out, p) -> bool:
     return s < 1.0
 
 
-@jit
-def _feedback_shares(x, a, lo, hi, out) -> None:
-    for p in range(x.shape[0]):
-        out[p] = _feedback_share(x, a, lo, hi, p)
-
-
-def feedback_share(x: np.ndarray, a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Per row of x = a + b (N, nu), its part a held (N, nu): the largest s in [0, 1] with
-    lo <= a + s b <= hi, (N,), the share of b that fits (limit_with_drift's rule)."""
-    rows = [np.ascontiguousarray(v, dtype=float) for v in (x, a, lo, hi)]
-    out = np.empty(len(x))
-    _feedback_shares(*rows, out)
+def into_limits(U: np.ndarray, limits: InputLimits) -> np.ndarray:
+    """Plans U (B, ..., m) with every knot u scaled by the share of it that the limits
+    take, c held: the largest s in [0, 1] with lo <= s G u + c <= hi, the runner's rule
+    for a command without drift (the planners' knots, nsa.control.mpc)."""
+    B, m = U.shape[0], U.shape[-1]
+    out = np.empty(U.shape)
+    rows = (np.ascontiguousarray(a, dtype=float) for a in limits[:4])
+    _into_limits(*rows, np.ascontiguousarray(U).reshape(B, -1, m), out.reshape(B, -1, m))
     return out
+
+
+@jit
+def _scaled_into(G, c, lo, hi, u, out) -> None:
+    """One knot u (m,) of a point with limits G (nu, m), c, lo, hi (nu,): u scaled by the
+    largest share s in [0, 1] with lo <= s G u + c <= hi, into out (m,)."""
+    nu = len(c)
+    x, a, low, high = scratch((1, nu)), scratch((1, nu)), scratch((1, nu)), scratch((1, nu))
+    for i in range(nu):
+        gu = 0.0
+        for j in range(len(u)):
+            gu += G[i, j] * u[j]
+        x[0, i], a[0, i], low[0, i], high[0, i] = gu + c[i], c[i], lo[i], hi[i]
+    share = _feedback_share(x, a, low, high, 0)
+    for j in range(len(u)):
+        out[j] = u[j] * share
+
+
+@jit
+def _into_limits(G, c, lo, hi, U, out) -> None:
+    """into_limits over every point b and knot r of U (B, R, m)."""
+    for b in range(U.shape[0]):
+        for r in range(U.shape[1]):
+            _scaled_into(G[b], c[b], lo[b], hi[b], U[b, r], out[b, r])
 
 
 @jit

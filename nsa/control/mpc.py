@@ -43,7 +43,7 @@ import numpy as np
 
 from nsa.control.base import InputLimits
 from nsa.control.ikc import IKC
-from nsa.control.limits import feedback_share
+from nsa.control.limits import into_limits
 from nsa.control.nsa import NSA
 from nsa.core.compiled import kernel, scratch
 from nsa.core.linalg import matvec, pinv_mv
@@ -126,20 +126,6 @@ def sample_scale(e, J, K, limits: InputLimits | None, plan_horizon: float) -> np
     with np.errstate(divide="ignore", invalid="ignore"):
         cover = np.where(reach > 0, lam / reach, np.inf)
     return np.minimum(cover, input_scale(limits, *reach.shape))
-
-
-def into_limits(U: np.ndarray, limits: InputLimits) -> np.ndarray:
-    """Plans U (B, ..., m) with every knot scaled by the share of it that the limits now
-    take (feedback_share, c held): the runner's rule for a command without drift."""
-    B, m = U.shape[0], U.shape[-1]
-    gu = np.einsum("bij,brj->bri", limits.G, U.reshape(B, -1, m))  # (B, knots, nu)
-
-    def rows(per_point):  # (B, nu) -> one row per knot, (B * knots, nu)
-        return np.broadcast_to(per_point[:, None], gu.shape).reshape(-1, gu.shape[-1])
-
-    c = rows(limits.c)
-    share = feedback_share(gu.reshape(c.shape) + c, c, rows(limits.lo), rows(limits.hi))
-    return U * share.reshape(*U.shape[:-1], 1)
 
 
 def moved_on(plan: np.ndarray, age: np.ndarray, dt: float, h: float):

@@ -23,6 +23,11 @@ read from their servos' encoders (the simulation's qpos) when the plan starts. T
 follow their rates at once (the servos' speed loops are not modelled), and their limits
 move with q: towards a stop a joint may move only at the stop rule's speed
 (nsa.systems.stops), which the planner keeps at every predicted state (`limits`).
+
+The maths of a predicted state (R^T L, J_r^-1 and the products, the quaternion's step) is
+written per point and compiled, as the control laws are: a plan asks for it at every Euler
+step of every knot, over one robot's few samples on board, where numpy's cost per call,
+not the arithmetic, was most of a plan's time.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from nsa.control.base import InputLimits
+from nsa.core.compiled import jit, scratch
 from nsa.core.gl import import_mujoco
 from nsa.core.linalg import bmv, solve
 from nsa.systems import so3
@@ -97,19 +103,19 @@ class MomentumKinematics(PlantModel):
         super().__init__(system, sim, target, period)
         self.source = source
         # the stop rule's joints, as columns of q
-        self._stopped = [list(system.attitude.qpos).index(a) for a in system.stops.qpos]
+        self._stopped = np.array([list(system.attitude.qpos).index(a) for a in system.stops.qpos])
 
     def _state(self, quat, q, momentum, free, maps=None) -> FloatingState:
         """The plan state at (quat, q, momentum, free); `maps`: J_b and I_c^-1 at q, if
         already read from the source."""
         body_jacobian, inertia_inv = self.source.at(q) if maps is None else maps
-        body_momentum = np.einsum("nji,nj->ni", so3.quat_to_mat(quat), momentum)  # R^T L
-        body_drift = bmv(inertia_inv, body_momentum)
-        phi = so3.quat_to_rotvec(quat)
-        to_rate = so3.right_jacobian_inv(phi)
-        x, J, f = self.system.control_state(
-            phi, to_rate @ body_jacobian, bmv(to_rate, body_drift), q
-        )
+        N, k = body_jacobian.shape[0], body_jacobian.shape[2]
+        body_drift, phi, f, J = (*np.empty((3, N, 3)), np.empty((N, 3, k)))
+        _attitude_rates(
+            quat, momentum, np.ascontiguousarray(body_jacobian),
+            np.ascontiguousarray(inertia_inv), body_drift, phi, J, f,
+        )  # fmt: skip
+        x, J, f = self.system.control_state(phi, J, f, q)
         return FloatingState(quat, q, momentum, free, body_jacobian, body_drift, x, J, f)
 
     def start(self, e: np.ndarray, f: np.ndarray, copies: int) -> FloatingState:
@@ -155,7 +161,58 @@ class MomentumKinematics(PlantModel):
         """h seconds under the joints' rates u (N, k): R turns at the body rate w (R <- R
         exp([w] h)), the joints move at u. J (the controller's) is not needed: w comes
         from J_b."""
-        w = bmv(s.body_jacobian, u) + s.body_drift
-        quat = so3.quat_mul(s.quat, so3.rotvec_to_quat(w * h))
-        quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
-        return self._state(quat, s.q + h * u, s.momentum, s.free)
+        quat, q = np.empty_like(s.quat), np.empty_like(s.q)
+        _advanced(s.quat, s.q, s.body_jacobian, s.body_drift, np.ascontiguousarray(u), h, quat, q)
+        return self._state(quat, q, s.momentum, s.free)
+
+
+@jit
+def _attitude_point(quat, momentum, body_jacobian, inertia_inv, body_drift, phi, J, f) -> None:
+    """At one predicted state: the body rate the joints do not make, I_c^-1 R^T L, into
+    body_drift; the rotation vector phi; J = J_r^-1 J_b and f = J_r^-1 body_drift, with
+    J_r^-1 = I + S/2 + c S S (so3.right_inv_parts)."""
+    body_momentum, S, to_rate = scratch(3), scratch((3, 3)), scratch((3, 3))
+    so3.rotate_back(quat, momentum, body_momentum)
+    for r in range(3):
+        body_drift[r] = 0.0
+        for c in range(3):
+            body_drift[r] += inertia_inv[r, c] * body_momentum[c]
+    so3.to_rotvec(quat, phi)
+    c = so3.right_inv_parts(phi, S)
+    for r in range(3):
+        for col in range(3):
+            square = 0.0
+            for i in range(3):
+                square += S[r, i] * S[i, col]
+            to_rate[r, col] = (1.0 if r == col else 0.0) + 0.5 * S[r, col] + c * square
+    for r in range(3):
+        for j in range(J.shape[1]):
+            J[r, j] = 0.0
+            for i in range(3):
+                J[r, j] += to_rate[r, i] * body_jacobian[i, j]
+        f[r] = 0.0
+        for i in range(3):
+            f[r] += to_rate[r, i] * body_drift[i]
+
+
+@jit
+def _attitude_rates(quat, momentum, body_jacobian, inertia_inv, body_drift, phi, J, f) -> None:
+    """_attitude_point at every state."""
+    for p in range(len(quat)):
+        maps = body_jacobian[p], inertia_inv[p]
+        _attitude_point(quat[p], momentum[p], *maps, body_drift[p], phi[p], J[p], f[p])
+
+
+@jit
+def _advanced(quat, q, body_jacobian, body_drift, u, h, quat_out, q_out) -> None:
+    """MomentumKinematics.advance's motion at every state: the body rate w = J_b u + the
+    drift turns the attitude over h (so3.turn), and the joints move at u."""
+    w = np.empty(3)
+    for p in range(len(quat)):
+        for r in range(3):
+            w[r] = body_drift[p, r]
+            for j in range(u.shape[1]):
+                w[r] += body_jacobian[p, r, j] * u[p, j]
+        so3.turn(quat[p], w, h, quat_out[p])
+        for j in range(u.shape[1]):
+            q_out[p, j] = q[p, j] + h * u[p, j]

@@ -19,7 +19,6 @@ tailed robot reads them there (nsa.systems.momentum_prediction).
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numba
@@ -90,31 +89,15 @@ class MomentumTwin:
             np.full(shape, np.inf) if clearance is None else np.array(clearance).reshape(shape),
         )
 
-    @functools.cached_property
-    def _rows(self) -> np.ndarray:
-        """One row per node: J_b's 6 entries, then I_c^-1's 9, for one gather per corner."""
-        nodes = len(self.jacobian)
-        return np.concatenate(
-            [self.jacobian.reshape(nodes**2, 6), self.inertia_inv.reshape(nodes**2, 9)], axis=1
-        )
-
     def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """J_b (N, 3, 2) and I_c^-1 (N, 3, 3) at the joints q (N, 2), bilinear in the
         tables (held at their edges beyond the ranges)."""
-        nodes = len(self.jacobian)
-        scaled = np.clip((q - self.lo) / self.spacing, 0.0, nodes - 1.000001)
-        cell = scaled.astype(np.int64)
-        frac = scaled - cell
-        at = cell[:, 0] * nodes + cell[:, 1]
-        f0, f1 = frac[:, :1], frac[:, 1:]
-        table = self._rows
-        rows = (
-            (1 - f0) * (1 - f1) * table[at]
-            + (1 - f0) * f1 * table[at + 1]
-            + f0 * (1 - f1) * table[at + nodes]
-            + f0 * f1 * table[at + nodes + 1]
-        )
-        return rows[:, :6].reshape(-1, 3, 2), rows[:, 6:].reshape(-1, 3, 3)
+        body_jacobian, inertia_inv = np.empty((len(q), 3, 2)), np.empty((len(q), 3, 3))
+        _interpolated(
+            np.ascontiguousarray(q, dtype=float), self.lo, self.spacing, self.jacobian,
+            self.inertia_inv, body_jacobian, inertia_inv,
+        )  # fmt: skip
+        return body_jacobian, inertia_inv
 
     def run(
         self,
@@ -209,23 +192,30 @@ def _qmul(a, b, out):
 
 
 @jit(inline="always")
-def _rotate_back(quat, v, out):
-    """out = R^T v, R the rotation of the unit quaternion `quat` (w, x, y, z)."""
-    a, b, c, d = quat[0], quat[1], quat[2], quat[3]
-    out[0] = (1 - 2 * (c * c + d * d)) * v[0] + 2 * (b * c + a * d) * v[1]
-    out[0] += 2 * (b * d - a * c) * v[2]
-    out[1] = 2 * (b * c - a * d) * v[0] + (1 - 2 * (b * b + d * d)) * v[1]
-    out[1] += 2 * (c * d + a * b) * v[2]
-    out[2] = 2 * (b * d + a * c) * v[0] + 2 * (c * d - a * b) * v[1]
-    out[2] += (1 - 2 * (b * b + c * c)) * v[2]
-
-
-@jit(inline="always")
 def _node(q, ahead, u, lo, spacing, nodes):
     """The tables' cell (i0, i1) and the fractions (f0, f1) across it at q + ahead u."""
     s0 = min(max((q[0] + ahead * u[0] - lo[0]) / spacing[0], 0.0), nodes - 1.000001)
     s1 = min(max((q[1] + ahead * u[1] - lo[1]) / spacing[1], 0.0), nodes - 1.000001)
     return int(s0), int(s1), s0 - int(s0), s1 - int(s1)
+
+
+@jit
+def _interpolated(q, lo, spacing, jacobian, inertia_inv, body_jacobian, body_inertia_inv):
+    """MomentumTwin.at: each row of q's cell in the tables, weighted bilinearly."""
+    nodes = jacobian.shape[0]
+    for p in range(len(q)):
+        i0, i1, f0, f1 = _node(q[p], 0.0, q[p], lo, spacing, nodes)
+        body_jacobian[p] = 0.0
+        body_inertia_inv[p] = 0.0
+        for di in range(2):  # the corners in numpy's order: (0, 0), (0, 1), (1, 0), (1, 1)
+            for dj in range(2):
+                weight = (f0 if di else 1 - f0) * (f1 if dj else 1 - f1)
+                a, b = i0 + di, i1 + dj
+                for r in range(3):
+                    for c in range(2):
+                        body_jacobian[p, r, c] += weight * jacobian[a, b, r, c]
+                    for c in range(3):
+                        body_inertia_inv[p, r, c] += weight * inertia_inv[a, b, r, c]
 
 
 @jit(parallel=True)
@@ -256,7 +246,7 @@ def _run(
                 du = brake[j] * dt
                 u[j] = min(max(want, u[j] - du), u[j] + du)
             i0, i1, f0, f1 = _node(q, 0.5 * dt, u, lo, spacing, nodes)  # at the midpoint
-            _rotate_back(R, momentum[p], Lb)  # body-frame L: R^T L
+            so3.rotate_back(R, momentum[p], Lb)  # body-frame L: R^T L
             for r in range(3):
                 acc = 0.0
                 for di in range(2):

@@ -62,6 +62,32 @@ def _mul(a, b, out) -> None:
         out[i + 1] = (a[0] * b[i + 1] + b[0] * a[i + 1]) + cross[i]
 
 
+@jit(inline="always")
+def rotate_back(quat, v, out) -> None:
+    """out (3,) = R^T v, R the rotation of the unit quaternion `quat` (w, x, y, z)."""
+    a, b, c, d = quat[0], quat[1], quat[2], quat[3]
+    out[0] = (1 - 2 * (c * c + d * d)) * v[0] + 2 * (b * c + a * d) * v[1]
+    out[0] += 2 * (b * d - a * c) * v[2]
+    out[1] = 2 * (b * c - a * d) * v[0] + (1 - 2 * (b * b + d * d)) * v[1]
+    out[1] += 2 * (c * d + a * b) * v[2]
+    out[2] = 2 * (b * d + a * c) * v[0] + 2 * (c * d - a * b) * v[1]
+    out[2] += (1 - 2 * (b * b + c * c)) * v[2]
+
+
+@jit
+def turn(quat, w, h, out) -> None:
+    """out (4,) = the unit quaternion `quat` turned by the body rate w (3,) over h: the
+    product quat exp(w h), renormalised."""
+    phi, step = scratch(3), scratch(4)
+    for i in range(3):
+        phi[i] = w[i] * h
+    _to_quat(phi, step)
+    _mul(quat, step, out)
+    norm = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3])
+    for i in range(4):
+        out[i] /= norm
+
+
 @kernel("void(f8[:], f8[:], f8[:])", "(n),(n)->(n)")
 def _error(target, x, e):
     """log(R(x)^T R(target)) (3,) of two rotation vectors (3,) (`error`)."""

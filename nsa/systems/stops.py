@@ -21,6 +21,7 @@ joint back in at |d| / T. The tailed robot's tail and the floating arm's joints 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -206,5 +207,10 @@ class KeepsRanges:
 
     def range_gradient(self, q: np.ndarray) -> np.ndarray:
         """`range_barrier` at the servos' joint angles q (B, k)."""
-        drives = (self.input_map[self.stops.actuators] != 0).astype(float)  # (k, m)
-        return self.stops.barrier(q) @ drives
+        return self.stops.barrier(q) @ self._drives
+
+    @functools.cached_property
+    def _drives(self) -> np.ndarray:
+        """(k, m): 1 where an input drives a servo's joint (read once: the planners ask
+        at every predicted state)."""
+        return (self.input_map[self.stops.actuators] != 0).astype(float)
