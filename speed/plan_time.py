@@ -6,11 +6,13 @@
 A robot plans on board, for itself alone: a plan must fit the time between plans (the
 control period, or the planner's `replan`). For every system with a benchmark that runs
 both planners (labels `nsa_mpc` and `mpc`, beside its NSA law), at its first --starts starts,
-one Batch of one simulation is placed at each start as the runner places it, and a plan
-(`command`, from no plan kept) is timed there for `nsa_mpc` and `mpc` as the benchmark
-sets them, beside NSA's own command, the baseline. Each is called once untimed (compiling
-or loading, first-touch), then --repeats times round-robin over the three, on one thread
-(numba's and BLAS's pinned before import).
+one Batch of one simulation is placed at each start as the runner places it, and a plan is
+timed there for `nsa_mpc` and `mpc` as the benchmark sets them, beside NSA's own command,
+the baseline. A plan is timed as the closed loop makes it after its first: the command
+that plans again, its last plan kept (that plan, moved on, competes with the nominal).
+Each is called once untimed (compiling or loading, first-touch, and the plan to keep), then
+--repeats times round-robin over the three, on one thread (numba's and BLAS's pinned
+before import).
 Prints per system the median and min-max of milliseconds per command, the share of the
 period each planner takes, and its ratio to NSA's command; --json writes every number.
 """
@@ -88,18 +90,26 @@ def time_system(name: str, starts: int, repeats: int) -> dict | None:
             if c.predicts
         }
 
+        kept = {}  # per planner, its first plan, due again: (plan, age, time since it)
+
         def call(label):
             extra = ()
-            if label in models:
-                models[label].memory.clear()  # a plan each time, not a plan followed
-                extra = (models[label],)
             c = controllers[label]
+            if label in models:
+                model = models[label]
+                model.memory.clear()
+                if label in kept:  # a plan each time, not a plan followed
+                    model.memory[c.name] = kept[label]
+                extra = (model,)
             start = time.perf_counter()
             c.command(e, obs.J, obs.f, limits, *extra)
             return time.perf_counter() - start
 
         for label in controllers:  # warm: compiled or loaded, memory touched
             call(label)
+            if label in models:
+                plan, age, _ = models[label].memory[controllers[label].name]
+                kept[label] = (plan, age, max(controllers[label].replan - period, 0.0))
         for _ in range(repeats):
             for label in controllers:
                 times[label].append(call(label))

@@ -230,13 +230,22 @@ class Planning:
             """U (P, ..., m) scaled into the limits `within` of its P points, if constrained."""
             return into_limits(U, within) if self.constrain and within is not None else U
 
-        def run(U, S):
+        def run(U, with_law=False):
             """The inputs (B, S, H + T, m) and cost (B, S) of S plans per point: the
-            inputs U (B, S, H, m) over the knots (None: the base law's), then the base
-            law over the tail, each knot's input held over `substeps` Euler steps. Where
-            the model's limits move with its state, every input is scaled into those at
-            its predicted state at each step, as the runner scales each command (U's first
-            knot is within today's already)."""
+            inputs U (B, S, H, m) over the knots, then the base law over the tail, each
+            knot's input held over `substeps` Euler steps; `with_law` puts the base law's
+            own plan first (the nominal: the law over the knots too), U (None: no other)
+            after it. Where the model's limits move with its state, every input is scaled
+            into those at its predicted state at each step, as the runner scales each
+            command (U's first knot is within today's already). Each plan runs as it would
+            alone: every step of the model, the law and the cost is a point's own."""
+            U = np.zeros((B, 0, H, m)) if U is None else U
+            if with_law:
+                U = np.concatenate([np.zeros((B, 1, H, m)), U], axis=1)
+            S = U.shape[1]
+            law = np.zeros((B, S, 1), dtype=bool)
+            law[:, 0] = with_law
+            law = law.reshape(B * S, 1)  # the rows that follow the base law over the knots
             rows = np.repeat(np.arange(B), S)
             s = model.start(e, f, S)
             now = None if limits is None else limits.take(rows)
@@ -248,12 +257,16 @@ class Planning:
                 else:
                     ek, Jk, fk = model.error(s), model.jacobian(s), model.drift(s)
                     lk = model.limits(s, now) if ahead else now
-                if U is not None and k < H:
+                if k >= H or with_law:
+                    by_law = limited(self.nominal(ek, Jk, fk, lk)[:, None], lk)[:, 0]
+                if k >= H or law.all():
+                    u = by_law
+                else:
                     u = U[:, :, k].reshape(B * S, m)
                     if ahead and k > 0:
                         u = limited(u[:, None], lk)[:, 0]
-                else:
-                    u = limited(self.nominal(ek, Jk, fk, lk)[:, None], lk)[:, 0]
+                    if with_law:
+                        u = np.where(law, by_law, u)
                 E.append(ek)
                 Js.append(Jk)
                 inputs.append(u)
@@ -272,30 +285,31 @@ class Planning:
             cost = plan_cost.batch(E, Js, inputs, K, weights, end[:, None], scored[:, None])
             return inputs, cost
 
-        nominal, best_cost = run(None, 1)
-        best = nominal[:, 0, :H].copy()
-        best_cost = best_cost[:, 0]
-        best_cost[~np.isfinite(best_cost)] = np.inf  # any finite plan beats a broken one
-        kept = np.ones(B, dtype=bool)  # where the nominal stays the plan
         # The last command's plan, moved on by the time since, competes with the nominal:
         # a plan kept from command to command is followed, where a fresh draw at each one
         # would chatter. Its first knot is dropped once a knot's time has passed (the last
         # then repeats), so that no plan can put off its work for ever. `age` is the time
-        # each point's plan has spent in its first knot.
-        age = np.zeros(B)
+        # each point's plan has spent in its first knot. The two run side by side.
         last, last_age, _ = model.memory.get(self.name, (None, None, None))
-        if last is not None and last.shape == best.shape:
+        follows = last is not None and last.shape == (B, H, m)
+        if follows:
             last, last_age = moved_on(last, last_age, model.period, h)
-            ran, costs = run(limited(last[:, None]), 1)
-            better = costs[:, 0] < best_cost
-            best[better] = ran[better, 0, :H]
-            best_cost = np.where(better, costs[:, 0], best_cost)
+        ran, costs = run(limited(last[:, None]) if follows else None, with_law=True)
+        best = ran[:, 0, :H].copy()
+        best_cost = costs[:, 0].copy()
+        best_cost[~np.isfinite(best_cost)] = np.inf  # any finite plan beats a broken one
+        kept = np.ones(B, dtype=bool)  # where the nominal stays the plan
+        age = np.zeros(B)
+        if follows:
+            better = costs[:, 1] < best_cost
+            best[better] = ran[better, 1, :H]
+            best_cost = np.where(better, costs[:, 1], best_cost)
             age[better] = last_age[better]
             kept &= ~better
         sigma = self.spread * sample_scale(e, J, K, limits, self.plan_horizon)[:, None, None]
         table = perturbations(self.seed, self.iterations, self.samples, H, m)
         for noise in table:
-            ran, costs = run(limited(best[:, None] + sigma * noise), self.samples)
+            ran, costs = run(limited(best[:, None] + sigma * noise))
             pick = np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=1)
             cheapest = costs[np.arange(B), pick]
             better = cheapest < best_cost

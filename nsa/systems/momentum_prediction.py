@@ -102,8 +102,10 @@ class MomentumKinematics(PlantModel):
     def __init__(self, system, source, sim, target: np.ndarray, period: float):
         super().__init__(system, sim, target, period)
         self.source = source
-        # the stop rule's joints, as columns of q
-        self._stopped = np.array([list(system.attitude.qpos).index(a) for a in system.stops.qpos])
+        # the stop rule's joints, as columns of q (a slice where they are all of them)
+        columns = [list(system.attitude.qpos).index(a) for a in system.stops.qpos]
+        every = columns == list(range(len(system.attitude.qpos)))
+        self._stopped = slice(None) if every else np.array(columns)
 
     def _state(self, quat, q, momentum, free, maps=None) -> FloatingState:
         """The plan state at (quat, q, momentum, free); `maps`: J_b and I_c^-1 at q, if

@@ -153,6 +153,12 @@ class ServoStops:
             REACTION_LAGS * lag,
         )
 
+    @functools.cached_property
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The lower and the upper stops (k,), each contiguous: read once, as every
+        predicted state of a plan asks for them."""
+        return np.ascontiguousarray(self.range[:, 0]), np.ascontiguousarray(self.range[:, 1])
+
     def stopping_speed(self, distance: np.ndarray) -> np.ndarray:
         """The speed (..., k) rad/s from which each joint stops within `distance` (..., k)
         rad of its stop (`stopping_speed`, with each joint's braking)."""
@@ -162,23 +168,22 @@ class ServoStops:
         """ranges (B, nu, 2), a writable copy of the actuators' ranges, narrowed in place and
         returned, at the joints' angles q (B, k): towards a stop at most at the speed it can
         stop from; past one (pushed there), back in."""
-        lo, hi = self.range.T
         q = np.asarray(q, dtype=float)
+        lo, hi = self._bounds
         _narrow_rows(ranges, q, self.actuators, self.gear, lo, hi, self.reaction, self.brake)
         return ranges
 
     def barrier(self, q: np.ndarray) -> np.ndarray:
         """dW/dq (B, k) of the range barrier at the joints' angles q (B, k) (rad^-1)."""
-        lo, hi = self.range.T
         q = np.asarray(q, dtype=float)
         out = np.empty(q.shape)
-        _barrier_rows(q, lo, hi, out)
+        _barrier_rows(q, *self._bounds, out)
         return out
 
     def at_stop(self, qpos: np.ndarray) -> np.ndarray:
         """(B,) bool: a joint at or past a stop, where MuJoCo's limit constraint engages."""
         out = np.empty(len(qpos), dtype=bool)
-        _at_stop_rows(qpos, self.qpos, self.range[:, 0], self.range[:, 1], out)
+        _at_stop_rows(qpos, self.qpos, *self._bounds, out)
         return out
 
 
