@@ -177,8 +177,8 @@ def _attitude_point(quat, momentum, body_jacobian, inertia_inv, body_drift, phi,
     so3.rotate_back(quat, momentum, body_momentum)
     for r in range(3):
         body_drift[r] = 0.0
-        for c in range(3):
-            body_drift[r] += inertia_inv[r, c] * body_momentum[c]
+        for i in range(3):
+            body_drift[r] += inertia_inv[r, i] * body_momentum[i]
     so3.to_rotvec(quat, phi)
     c = so3.right_inv_parts(phi, S)
     for r in range(3):
