@@ -99,7 +99,8 @@ def into_limits(U: np.ndarray, limits: InputLimits) -> np.ndarray:
     for a command without drift (the planners' knots, nsa.control.mpc)."""
     B, m = U.shape[0], U.shape[-1]
     out = np.empty(U.shape)
-    rows = (np.ascontiguousarray(a, dtype=float) for a in limits[:4])
+    bounds = (limits.G, limits.c, limits.lo, limits.hi)
+    rows = (np.ascontiguousarray(a, dtype=float) for a in bounds)
     _into_limits(*rows, np.ascontiguousarray(U).reshape(B, -1, m), out.reshape(B, -1, m))
     return out
 

@@ -240,12 +240,12 @@ class Planning:
             command (U's first knot is within today's already). Each plan runs as it would
             alone: every step of the model, the law and the cost is a point's own."""
             U = np.zeros((B, 0, H, m)) if U is None else U
+            law_alone = with_law and U.shape[1] == 0  # the nominal, no other plan
             if with_law:
                 U = np.concatenate([np.zeros((B, 1, H, m)), U], axis=1)
             S = U.shape[1]
-            law = np.zeros((B, S, 1), dtype=bool)
-            law[:, 0] = with_law
-            law = law.reshape(B * S, 1)  # the rows that follow the base law over the knots
+            # the rows (point-major) that follow the base law over the knots too
+            law = (np.arange(B * S) % S == 0)[:, None] & with_law
             rows = np.repeat(np.arange(B), S)
             s = model.start(e, f, S)
             now = None if limits is None else limits.take(rows)
@@ -259,7 +259,7 @@ class Planning:
                     lk = model.limits(s, now) if ahead else now
                 if k >= H or with_law:
                     by_law = limited(self.nominal(ek, Jk, fk, lk)[:, None], lk)[:, 0]
-                if k >= H or law.all():
+                if k >= H or law_alone:
                     u = by_law
                 else:
                     u = U[:, :, k].reshape(B * S, m)
