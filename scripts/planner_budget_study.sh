@@ -15,7 +15,7 @@ kK = 8.0
 kN = 24.0
 orient_band = 0.1
 orientation = "away"
-range_gain = 0.1
+range_gain = 0.0
 replan = 0.01
 GAINS
 while read -r label variant; do

@@ -6,7 +6,7 @@ import pytest
 from nsa.benchmark import benchmark_path, default_benchmark, load_benchmark
 from nsa.control import IKC, MPC, NSA, NSAMPC, InputLimits, controller_class
 from nsa.control.limits import into_limits
-from nsa.control.mpc import plan_cost, weighted_v
+from nsa.control.mpc import lm_steps, plan_cost, plan_residuals, weighted_v
 from nsa.core.errors import ControllerError
 from nsa.core.linalg import bmv, null_direction
 from nsa.model_error import prediction_error
@@ -166,10 +166,62 @@ def test_near_the_goal_the_samples_are_as_small_as_the_inputs_it_needs():
     assert (cost(NSAMPC(**NSA_GAINS)) < 0.7 * cost(NSAMPC(**NSA_GAINS, iterations=0))).all()
 
 
+@pytest.mark.parametrize("end, scored", [(8.0, 0.0), (4.0, 0.0), (4.0, 1.0)])
+def test_the_residuals_square_to_the_plans_cost(end, scored):
+    """C = (|rE|^2 + |rU|^2) / 2, the null weight and the scored end included: the
+    least-squares form a Gauss-Newton step descends is the cost the planner ranks by."""
+    E, Js, U = RNG.normal(size=(9, 3)), RNG.normal(size=(9, 3, 2)), RNG.normal(size=(8, 2))
+    weights, K = np.array([0.1, 1.0, 2.0, 0.5, 3.0]), np.array([1.0, 2.0, 0.5])
+    rE, rU = plan_residuals.batch(E, Js, U, K, weights, end, scored)
+    cost = plan_cost.batch(E, Js, U, K, weights, end, scored)
+    np.testing.assert_allclose(((rE**2).sum() + (rU**2).sum()) / 2, cost, rtol=1e-12)
+    assert (rE[int(end) + 1 :] == 0).all() and (rU[int(end) :] == 0).all()  # past the end
+
+
+def test_the_levenberg_marquardt_steps_solve_the_damped_least_squares():
+    D, r = RNG.normal(size=(12, 5)), RNG.normal(size=12)
+    D[:, 3] *= 100.0  # inputs of other units: the damping scales by each column's length
+    damping = np.array([0.0, 0.1, 10.0])
+    steps = lm_steps.batch(D, r, damping)
+    S = np.linalg.norm(D, axis=0)
+    for x, mu in zip(steps, damping):
+        A = np.vstack([D, np.sqrt(mu) * np.diag(S)])
+        expected = np.linalg.lstsq(A, -np.concatenate([r, np.zeros(5)]), rcond=None)[0]
+        np.testing.assert_allclose(x, expected, rtol=1e-9, atol=1e-12)
+    assert np.linalg.norm(steps[2]) < np.linalg.norm(steps[1]) < np.linalg.norm(steps[0])
+    D[:, 2] = 0.0  # an input with no effect stays put; a damped step is not singular
+    held = lm_steps.batch(D, r, damping)[1:]
+    assert np.isfinite(held).all() and (held[:, 2] == 0).all()
+    np.testing.assert_array_equal(lm_steps.batch(0 * D, r, damping), 0.0)
+
+
+def test_a_gauss_newton_round_lowers_the_plans_cost_on_the_model():
+    """One round that also takes a Gauss-Newton step plans no dearer than sampling alone
+    at the same rounds, and cheaper somewhere; the step alone (no samples) improves on the
+    nominal; refine = 0 is the sampling planner, bit for bit."""
+    x = random_states(30)
+    e, J = UNICYCLE.error(TARGET, x), UNICYCLE.jacobian(x)
+    limits = wheel_limits(x, bound=3.0)
+
+    def plan(**settings):
+        model = UNICYCLE.prediction(None, TARGET, 0.02)
+        return NSAMPC(**NSA_GAINS, **settings).plan(e, J, np.zeros_like(e), limits, model)
+
+    _, sampled = plan(iterations=1)
+    _, refined = plan(iterations=1, refine=1)
+    _, nominal = plan(iterations=0)
+    _, stepped = plan(iterations=0, refine=1)
+    assert (refined <= sampled).all() and (refined < 0.99 * sampled).any()
+    assert (stepped <= nominal).all() and (stepped < 0.99 * nominal).mean() > 0.5
+    np.testing.assert_array_equal(plan(refine=0)[0], plan()[0])
+
+
 @pytest.mark.parametrize(
     "bad",
     [
         {"knots": 0},
+        {"refine": -1},
+        {"refine": 0.5},
         {"samples": 2.5},
         {"iterations": -1},
         {"spread": 0.0},

@@ -15,7 +15,10 @@ nominal plan, `iterations` rounds each try `samples` plans around the best so fa
 over `spread` times the input that would take the error away over the plan (at most half
 its range; sample_scale), `shrink`ing each round, and keep the cheapest; the
 nominal is the base law (IKC for `mpc`, NSA for `nsa_mpc`) run on the model, and every
-plan is followed by that law over a `tail`, its cost to go. A plan is never dearer than its
+plan is followed by that law over a `tail`, its cost to go. With `refine`, the first
+rounds also run the best plan's forward differences, and the round after each tries the
+Levenberg-Marquardt steps they give on the cost's least-squares form (plan_residuals,
+lm_steps) beside its samples: a Gauss-Newton step within the same rounds. A plan is never dearer than its
 nominal on the model (elitism), and the last command's plan, moved on by the time since
 (the model's `period`), competes with it, so that the commands follow a plan rather than
 chatter. Where the model tells when the run will be scored (a jump's touchdown,
@@ -46,7 +49,7 @@ from nsa.control.ikc import IKC
 from nsa.control.limits import into_limits
 from nsa.control.nsa import NSA
 from nsa.core.compiled import kernel, scratch
-from nsa.core.linalg import matvec, pinv_mv
+from nsa.core.linalg import inner, matvec, pinv_mv
 
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8, f8[:])", "(n),(n,m),(n),()->()")
@@ -94,6 +97,69 @@ def plan_cost(E, Js, U, K, weights, end, scored, cost):
     cost[0] = total
 
 
+@kernel(
+    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8, f8, f8[:, :], f8[:, :])",
+    "(k,n),(k,n,m),(h,m),(n),(w),(),()->(k,n),(h,m)",
+)
+def plan_residuals(E, Js, U, K, weights, end, scored, rE, rU):
+    """The residuals of plan_cost, C = (|rE|^2 + |rU|^2) / 2: rE[k] = sqrt(w_k) M lambda_k
+    with w_k the weight plan_cost gives V_k (zero where it counts no V) and M = I +
+    (sqrt(1 + avoid) - 1) P_N, so that |M lambda|^2 = |lambda|^2 + avoid |P_N lambda|^2
+    (P_N is an orthogonal projector); rU[k] = sqrt(effort h) U[k] over the knots counted.
+    The least-squares form of the cost, which a Gauss-Newton step (lm_steps) descends."""
+    h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
+    null = avoid if scored == 0.0 else 0.0
+    stretch = np.sqrt(1.0 + null) - 1.0
+    n, m = Js.shape[1], Js.shape[2]
+    H = min(U.shape[0], int(end))
+    lam, u, ju = scratch(n), scratch(m), scratch(n)
+    rE[:] = 0.0
+    rU[:] = 0.0
+    for k in range(1, H + 1):
+        w = np.sqrt(running * h + (terminal if k == H else 0.0))
+        for i in range(n):
+            lam[i] = K[i] * E[k, i]
+        if null > 0.0:
+            pinv_mv(Js[k], lam, u)
+            matvec(Js[k], u, ju)
+            for i in range(n):
+                lam[i] += stretch * (lam[i] - ju[i])
+        for i in range(n):
+            rE[k, i] = w * lam[i]
+    for k in range(H):
+        for j in range(U.shape[1]):
+            rU[k, j] = np.sqrt(effort * h) * U[k, j]
+
+
+@kernel("void(f8[:, :], f8[:], f8[:], f8[:, :])", "(r,v),(r),(l)->(l,v)")
+def lm_steps(D, r, damping, steps):
+    """Levenberg-Marquardt's steps x (one per `damping` mu) for residuals r (R,) whose
+    Jacobian in the plan's inputs is D (R, V): x = argmin |D x + r|^2 + mu |S x|^2, S the
+    columns' lengths (Marquardt's scaling: each input in its own units), floored at 1e-6 of
+    the longest so that an input with no effect (a knot past the scored end, one held at a
+    limit) stays put rather than making the step singular. The least squares of the
+    stacked [D; sqrt(mu) S] by pinv_mv. No step (zeros) where no input moves a residual."""
+    R, V = D.shape
+    S = scratch(V)
+    longest = 0.0
+    for j in range(V):
+        S[j] = np.sqrt(inner(D[:, j], D[:, j]))
+        longest = max(longest, S[j])
+    steps[:] = 0.0
+    if not longest > 0.0:
+        return
+    A, b = scratch((R + V, V)), scratch(R + V)
+    for i in range(R):
+        b[i] = -r[i]
+    for d in range(len(damping)):
+        A[:R] = D
+        A[R:] = 0.0
+        b[R:] = 0.0
+        for j in range(V):
+            A[R + j, j] = np.sqrt(damping[d]) * max(S[j], 1e-6 * longest)
+        pinv_mv(A, b, steps[d])
+
+
 @functools.lru_cache(maxsize=16)
 def perturbations(seed: int, iterations: int, samples: int, knots: int, m: int) -> np.ndarray:
     """The fixed table (iterations, samples, knots, m) of standard normal perturbations."""
@@ -139,6 +205,10 @@ def moved_on(plan: np.ndarray, age: np.ndarray, dt: float, h: float):
     return plan, age
 
 
+REFINE_STEP = 1e-4  # of each input's half range: the forward differences' step
+DAMPING = np.array([1e-3, 1e-2, 1e-1, 1.0])  # Levenberg-Marquardt's, tried side by side
+
+
 @dataclass(frozen=True)
 class Planning:
     """The planner's settings, shared by `mpc` and `nsa_mpc` (the module's docstring)."""
@@ -156,6 +226,7 @@ class Planning:
     effort: float = 0.0
     constrain: bool = True
     seed: int = 0
+    refine: int = 0  # rounds that also take a Gauss-Newton step (0: sampling alone)
     replan: float = 0.0  # s between plans; in between, the last plan is followed (0: each command)
 
     predicts: ClassVar[bool] = True  # the runner passes the model (System.prediction)
@@ -163,7 +234,7 @@ class Planning:
 
     def __post_init__(self):
         super().__post_init__()
-        least = {"knots": 1, "substeps": 1, "samples": 1, "iterations": 0, "seed": 0}
+        least = {"knots": 1, "substeps": 1, "samples": 1, "iterations": 0, "seed": 0, "refine": 0}
         for what, low in least.items():
             count = getattr(self, what)
             if isinstance(count, bool) or not isinstance(count, int) or count < low:
@@ -230,7 +301,7 @@ class Planning:
             """U (P, ..., m) scaled into the limits `within` of its P points, if constrained."""
             return into_limits(U, within) if self.constrain and within is not None else U
 
-        def run(U, with_law=False):
+        def run(U, with_law=False, residuals=False):
             """The inputs (B, S, H + T, m) and cost (B, S) of S plans per point: the
             inputs U (B, S, H, m) over the knots, then the base law over the tail, each
             knot's input held over `substeps` Euler steps; `with_law` puts the base law's
@@ -283,7 +354,10 @@ class Planning:
             Js = np.stack(Js, axis=1).reshape(B, S, H + T + 1, n, m)
             inputs = np.stack(inputs, axis=1).reshape(B, S, H + T, m)
             cost = plan_cost.batch(E, Js, inputs, K, weights, end[:, None], scored[:, None])
-            return inputs, cost
+            if not residuals:
+                return inputs, cost
+            rE, rU = plan_residuals.batch(E, Js, inputs, K, weights, end[:, None], scored[:, None])
+            return inputs, cost, np.concatenate([rE.reshape(B, S, -1), rU.reshape(B, S, -1)], -1)
 
         # The last command's plan, moved on by the time since, competes with the nominal:
         # a plan kept from command to command is followed, where a fresh draw at each one
@@ -300,22 +374,49 @@ class Planning:
         best_cost[~np.isfinite(best_cost)] = np.inf  # any finite plan beats a broken one
         kept = np.ones(B, dtype=bool)  # where the nominal stays the plan
         age = np.zeros(B)
-        if follows:
-            better = costs[:, 1] < best_cost
-            best[better] = ran[better, 1, :H]
-            best_cost = np.where(better, costs[:, 1], best_cost)
-            age[better] = last_age[better]
-            kept &= ~better
-        sigma = self.spread * sample_scale(e, J, K, limits, self.plan_horizon)[:, None, None]
-        table = perturbations(self.seed, self.iterations, self.samples, H, m)
-        for noise in table:
-            ran, costs = run(limited(best[:, None] + sigma * noise))
+
+        def keep_cheapest(ran, costs) -> np.ndarray:
+            """Make each point's cheapest of the plans `ran` (B, S, H + T, m), of `costs`
+            (B, S), its best where it is cheaper than the best so far; where it was."""
+            nonlocal best_cost
             pick = np.argmin(np.where(np.isfinite(costs), costs, np.inf), axis=1)
             cheapest = costs[np.arange(B), pick]
             better = cheapest < best_cost
             best[better] = ran[better, pick[better], :H]
             best_cost = np.where(better, cheapest, best_cost)
-            kept &= ~better
+            kept[better] = False
+            return better
+
+        if follows:
+            followed = keep_cheapest(ran[:, 1:], costs[:, 1:])
+            age[followed] = last_age[followed]
+        sigma = self.spread * sample_scale(e, J, K, limits, self.plan_horizon)[:, None, None]
+        table = perturbations(self.seed, self.iterations, self.samples, H, m)
+        # Gauss-Newton (`refine` rounds): a round also runs the best plan with each input
+        # of each knot moved by `delta` (forward differences of the cost's residuals, the
+        # first row the plan itself), and the next round tries the Levenberg-Marquardt steps
+        # they give, at each damping, beside its samples: the steps add plans to the rounds,
+        # and rounds only where there are more steps than sampling rounds to carry them.
+        V = H * m
+        probes = np.concatenate([np.zeros((1, H, m)), np.eye(V).reshape(V, H, m)])
+        delta = REFINE_STEP * input_scale(limits, B, m)[:, None, None, :]  # (B, 1, 1, m)
+        steps = np.zeros((B, 0, H, m))
+        for i in range(max(self.iterations, self.refine + 1 if self.refine else 0)):
+            probing = i < self.refine
+            plans = [
+                best[:, None] + sigma * table[i] if i < self.iterations else steps[:, :0],
+                steps,
+                best[:, None] + delta * probes if probing else steps[:, :0],
+            ]
+            ran, costs, *residuals = run(limited(np.concatenate(plans, 1)), residuals=probing)
+            if probing:  # d r / d U (B, V, R) of the inputs as the plan gives them, limited
+                r = residuals[0][:, -(V + 1) :]
+                D = (r[:, 1:] - r[:, :1]) / np.tile(delta[:, 0, 0], (1, H))[:, :, None]
+                step = lm_steps.batch(np.ascontiguousarray(D.transpose(0, 2, 1)), r[:, 0], DAMPING)
+                steps = best[:, None] + step.reshape(B, -1, H, m)
+            else:
+                steps = steps[:, :0]
+            keep_cheapest(ran, costs)
             sigma = sigma * self.shrink
         # samples keep their base's timing; the plan is new (0 s since it was made)
         model.memory[self.name] = (best.copy(), age, 0.0)
