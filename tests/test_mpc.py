@@ -193,6 +193,9 @@ def test_the_levenberg_marquardt_steps_solve_the_damped_least_squares():
     held = lm_steps.batch(D, r, damping)[1:]
     assert np.isfinite(held).all() and (held[:, 2] == 0).all()
     np.testing.assert_array_equal(lm_steps.batch(0 * D, r, damping), 0.0)
+    D[4, 1] = np.nan  # a probe the model could not run: no step, rather than a NaN plan
+    np.testing.assert_array_equal(lm_steps.batch(D, r, damping), 0.0)
+    np.testing.assert_array_equal(lm_steps.batch(np.abs(D) + 1, r * np.inf, damping), 0.0)
 
 
 def test_a_gauss_newton_round_lowers_the_plans_cost_on_the_model():

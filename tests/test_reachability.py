@@ -153,6 +153,21 @@ def test_the_twin_knows_where_the_tail_clears_the_floor(flight):
     assert truth[0] < -0.04 and truth[1] > 0.05
 
 
+def test_the_twin_reads_its_tables_at_their_edges_and_inside_them_only(flight):
+    """J_b and I_c^-1 beyond the tail's range are the edge's; at a NaN joint (a planner's
+    sample gone wrong) the first node's, where an undefined table index read outside the
+    tables and crashed the process."""
+    system, _ = flight
+    twin = MomentumTwin.of(system, starts(system, [[0, 0, 0, 0, 0]])[0])
+    lo, hi = system.stops.range.T
+    q = np.array([lo - 1.0, hi + 1.0, [np.nan, 0.0], [0.0, np.nan], lo, hi])
+    jacobian, inertia_inv = twin.at(q)
+    np.testing.assert_array_equal(jacobian[[0, 1]], jacobian[[4, 5]])
+    np.testing.assert_array_equal(inertia_inv[[0, 1]], inertia_inv[[4, 5]])
+    assert np.isfinite(jacobian).all() and np.isfinite(inertia_inv).all()
+    np.testing.assert_allclose(jacobian[2], twin.at(np.array([[lo[0], 0.0]]))[0][0])
+
+
 def test_a_report_gives_the_ceiling_and_each_controllers_share(flight, tmp_path):
     """A sweep of the CI corners against a ceiling file whose planner reached nothing: NSA's
     starts raise the ceiling, the report's ceiling row counts them, NSA holds all of it."""

@@ -18,10 +18,10 @@ nominal is the base law (IKC for `mpc`, NSA for `nsa_mpc`) run on the model, and
 plan is followed by that law over a `tail`, its cost to go. With `refine`, the first
 rounds also run the best plan's forward differences, and the round after each tries the
 Levenberg-Marquardt steps they give on the cost's least-squares form (plan_residuals,
-lm_steps) beside its samples: a Gauss-Newton step within the same rounds. A plan is never dearer than its
-nominal on the model (elitism), and the last command's plan, moved on by the time since
-(the model's `period`), competes with it, so that the commands follow a plan rather than
-chatter. Where the model tells when the run will be scored (a jump's touchdown,
+lm_steps) beside its samples: a Gauss-Newton step within the same rounds. A plan is never
+dearer than its nominal on the model (elitism), and the last command's plan, moved on by
+the time since (the model's `period`), competes with it, so that the commands follow a
+plan rather than chatter. Where the model tells when the run will be scored (a jump's touchdown,
 System.time_to_score), the cost stops there. With `replan` the planner plans only every
 `replan` seconds and follows its plan in between (a robot whose control rate is faster
 than its planning). The NSA ingredients' effect is measurable one by one: `warm_start`
@@ -138,15 +138,18 @@ def lm_steps(D, r, damping, steps):
     columns' lengths (Marquardt's scaling: each input in its own units), floored at 1e-6 of
     the longest so that an input with no effect (a knot past the scored end, one held at a
     limit) stays put rather than making the step singular. The least squares of the
-    stacked [D; sqrt(mu) S] by pinv_mv. No step (zeros) where no input moves a residual."""
+    stacked [D; sqrt(mu) S] by pinv_mv. No step (zeros) where no input moves a residual,
+    and where a residual or a derivative is not finite (a probe the model could not run):
+    a step is then no plan to try."""
     R, V = D.shape
     S = scratch(V)
-    longest = 0.0
+    longest, total = 0.0, inner(r, r)
     for j in range(V):
         S[j] = np.sqrt(inner(D[:, j], D[:, j]))
         longest = max(longest, S[j])
+        total += S[j]  # NaN or inf wherever an entry is
     steps[:] = 0.0
-    if not longest > 0.0:
+    if not (longest > 0.0 and np.isfinite(total)):
         return
     A, b = scratch((R + V, V)), scratch(R + V)
     for i in range(R):
@@ -400,13 +403,13 @@ class Planning:
         V = H * m
         probes = np.concatenate([np.zeros((1, H, m)), np.eye(V).reshape(V, H, m)])
         delta = REFINE_STEP * input_scale(limits, B, m)[:, None, None, :]  # (B, 1, 1, m)
-        steps = np.zeros((B, 0, H, m))
+        none = steps = np.zeros((B, 0, H, m))  # no plans
         for i in range(max(self.iterations, self.refine + 1 if self.refine else 0)):
             probing = i < self.refine
             plans = [
-                best[:, None] + sigma * table[i] if i < self.iterations else steps[:, :0],
+                best[:, None] + sigma * table[i] if i < self.iterations else none,
                 steps,
-                best[:, None] + delta * probes if probing else steps[:, :0],
+                best[:, None] + delta * probes if probing else none,
             ]
             ran, costs, *residuals = run(limited(np.concatenate(plans, 1)), residuals=probing)
             if probing:  # d r / d U (B, V, R) of the inputs as the plan gives them, limited
@@ -415,7 +418,7 @@ class Planning:
                 step = lm_steps.batch(np.ascontiguousarray(D.transpose(0, 2, 1)), r[:, 0], DAMPING)
                 steps = best[:, None] + step.reshape(B, -1, H, m)
             else:
-                steps = steps[:, :0]
+                steps = none
             keep_cheapest(ran, costs)
             sigma = sigma * self.shrink
         # samples keep their base's timing; the plan is new (0 s since it was made)

@@ -193,10 +193,19 @@ def _qmul(a, b, out):
 
 @jit(inline="always")
 def _node(q, ahead, u, lo, spacing, nodes):
-    """The tables' cell (i0, i1) and the fractions (f0, f1) across it at q + ahead u."""
-    s0 = min(max((q[0] + ahead * u[0] - lo[0]) / spacing[0], 0.0), nodes - 1.000001)
-    s1 = min(max((q[1] + ahead * u[1] - lo[1]) / spacing[1], 0.0), nodes - 1.000001)
+    """The tables' cell (i0, i1) and the fractions (f0, f1) across it at q + ahead u; the
+    first cell at a NaN joint (a planner's sample gone wrong), whose table index would
+    otherwise be undefined and read outside the tables."""
+    s0 = _into_table((q[0] + ahead * u[0] - lo[0]) / spacing[0], nodes)
+    s1 = _into_table((q[1] + ahead * u[1] - lo[1]) / spacing[1], nodes)
     return int(s0), int(s1), s0 - int(s0), s1 - int(s1)
+
+
+@jit(inline="always")
+def _into_table(s, nodes):
+    """A position s across the tables' nodes held within them: 0 below (and at NaN), just
+    short of the last node above."""
+    return min(s, nodes - 1.000001) if s > 0.0 else 0.0
 
 
 @jit
