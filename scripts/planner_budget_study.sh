@@ -17,6 +17,7 @@ orient_band = 0.1
 orientation = "away"
 range_gain = 0.0
 replan = 0.01
+refine = 1
 GAINS
 while read -r label variant; do
   row=$(python -m nsa.bench tailed_robot --benchmark flight_mpc --grid --samples 40 --seed 11 \
