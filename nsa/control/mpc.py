@@ -21,8 +21,8 @@ Levenberg-Marquardt steps they give on the cost's least-squares form (plan_resid
 lm_steps) beside its samples: a Gauss-Newton step within the same rounds. A plan is never
 dearer than its nominal on the model (elitism), and the last command's plan, moved on by
 the time since (the model's `period`), competes with it, so that the commands follow a
-plan rather than chatter. Where the model tells when the run will be scored (a jump's touchdown,
-System.time_to_score), the cost stops there. With `replan` the planner plans only every
+plan rather than chatter. Where the model tells when the run will be scored (a jump's
+touchdown, System.time_to_score), the cost stops there. With `replan` the planner plans only every
 `replan` seconds and follows its plan in between (a robot whose control rate is faster
 than its planning). The NSA ingredients' effect is measurable one by one: `warm_start`
 (NSA's nominal, or IKC's), `avoid` (the cost's null weight) and `constrain` (every knot
@@ -48,26 +48,35 @@ from nsa.control.base import InputLimits
 from nsa.control.ikc import IKC
 from nsa.control.limits import into_limits
 from nsa.control.nsa import NSA
-from nsa.core.compiled import kernel, scratch
+from nsa.core.compiled import jit, kernel, scratch
 from nsa.core.linalg import inner, matvec, pinv_mv
+
+
+@jit
+def null_part(J, lam, out):
+    """out (n,) = P_N lambda = lambda - J J+ lambda: the part of lambda no input moves."""
+    u, ju = scratch(J.shape[1]), scratch(J.shape[0])
+    pinv_mv(J, lam, u)
+    matvec(J, u, ju)
+    for i in range(len(lam)):
+        out[i] = lam[i] - ju[i]
 
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8, f8[:])", "(n),(n,m),(n),()->()")
 def weighted_v(e, J, K, avoid, v):
     """V = (|lambda|^2 + avoid |P_N lambda|^2) / 2, lambda = K e, P_N = I - J J+: the
     error's value with its null-space part weighted 1 + avoid times."""
-    n, m = J.shape
+    n = J.shape[0]
     lam = scratch(n)
     total = 0.0
     for i in range(n):
         lam[i] = K[i] * e[i]
         total += lam[i] * lam[i]
     if avoid > 0.0:
-        u, ju = scratch(m), scratch(n)
-        pinv_mv(J, lam, u)
-        matvec(J, u, ju)
+        null = scratch(n)
+        null_part(J, lam, null)
         for i in range(n):
-            total += avoid * (lam[i] - ju[i]) * (lam[i] - ju[i])
+            total += avoid * null[i] * null[i]
     v[0] = 0.5 * total
 
 
@@ -108,22 +117,21 @@ def plan_residuals(E, Js, U, K, weights, end, scored, rE, rU):
     (P_N is an orthogonal projector); rU[k] = sqrt(effort h) U[k] over the knots counted.
     The least-squares form of the cost, which a Gauss-Newton step (lm_steps) descends."""
     h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
-    null = avoid if scored == 0.0 else 0.0
-    stretch = np.sqrt(1.0 + null) - 1.0
-    n, m = Js.shape[1], Js.shape[2]
+    weight = avoid if scored == 0.0 else 0.0  # the null weight, none in a scored window
+    stretch = np.sqrt(1.0 + weight) - 1.0
+    n = Js.shape[1]
     H = min(U.shape[0], int(end))
-    lam, u, ju = scratch(n), scratch(m), scratch(n)
+    lam, null = scratch(n), scratch(n)
     rE[:] = 0.0
     rU[:] = 0.0
     for k in range(1, H + 1):
         w = np.sqrt(running * h + (terminal if k == H else 0.0))
         for i in range(n):
             lam[i] = K[i] * E[k, i]
-        if null > 0.0:
-            pinv_mv(Js[k], lam, u)
-            matvec(Js[k], u, ju)
+        if weight > 0.0:
+            null_part(Js[k], lam, null)
             for i in range(n):
-                lam[i] += stretch * (lam[i] - ju[i])
+                lam[i] += stretch * null[i]
         for i in range(n):
             rE[k, i] = w * lam[i]
     for k in range(H):
@@ -401,8 +409,9 @@ class Planning:
         # they give, at each damping, beside its samples: the steps add plans to the rounds,
         # and rounds only where there are more steps than sampling rounds to carry them.
         V = H * m
-        probes = np.concatenate([np.zeros((1, H, m)), np.eye(V).reshape(V, H, m)])
-        delta = REFINE_STEP * input_scale(limits, B, m)[:, None, None, :]  # (B, 1, 1, m)
+        if self.refine:
+            probes = np.concatenate([np.zeros((1, H, m)), np.eye(V).reshape(V, H, m)])
+            delta = REFINE_STEP * input_scale(limits, B, m)[:, None, None, :]  # (B, 1, 1, m)
         none = steps = np.zeros((B, 0, H, m))  # no plans
         for i in range(max(self.iterations, self.refine + 1 if self.refine else 0)):
             probing = i < self.refine
