@@ -135,7 +135,8 @@ class Stabilize(control.Task):
         # A planner's model of the plant, as the runner makes it: one per episode.
         period = self.bench.sensing.hold_steps(self.system.dt) * self.system.dt
         predicts = self.system.predicts
-        self.model = self.system.prediction(sim, self.target, period) if predicts else None
+        ends = self.bench.horizon  # the environment's time limit
+        self.model = self.system.prediction(sim, self.target, period, ends) if predicts else None
 
     def before_step(self, action, physics):
         physics.set_control(np.asarray(action, dtype=float))

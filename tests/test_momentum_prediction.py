@@ -99,20 +99,24 @@ def test_the_model_follows_the_simulated_attitude(robot, name, horizon, share):
 def test_the_model_tells_when_a_jump_lands():
     """From a jump's take-off, the predicted time to touchdown (the foot's ballistic fall,
     System.time_to_score) is within 25 ms (5% of the flight) of the touchdown the runner
-    scores, the tail held (the attitude's turn, which it neglects, moves the foot);
-    released 15 m up (flight), the robot lands long after the 1.5 s horizon."""
+    scores, the tail held (the attitude's turn, which it neglects, moves the foot), and
+    the jump is judged there, before its episode ends; released 15 m up (flight), the
+    robot lands long after the 1.5 s horizon, and is judged at the horizon instead."""
     bench, system = benchmark("jump")
     x0 = bench.initial_states(system)[::91]
     run = rollout(
         system, Passive(), x0, np.zeros(3), bench.horizon, bench.tolerances(system),
         progress=False,
     )  # fmt: skip
-    model = system.prediction(placed(system, x0), np.zeros(3), 0.001)
+    model = system.prediction(placed(system, x0), np.zeros(3), 0.001, bench.horizon)
     assert run.records["scored"].all()
     np.testing.assert_allclose(model.time_left(), run.records["scored_time"], atol=0.025)
+    assert model.judged_at_score(model.time_left()).all()
     bench, system = benchmark("flight")
     x0 = bench.initial_states(system)[:3]
-    assert (system.prediction(placed(system, x0), np.zeros(3), 0.001).time_left() > 1.7).all()
+    model = system.prediction(placed(system, x0), np.zeros(3), 0.001, bench.horizon)
+    assert (model.time_left() > 1.7).all()
+    assert not model.judged_at_score(model.time_left()).any()
 
 
 def arm_planner(**settings):

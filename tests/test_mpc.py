@@ -54,19 +54,26 @@ def test_the_weighted_value_weighs_the_null_part_of_lambda():
 def test_a_plan_scored_early_costs_what_the_plan_cut_there_costs():
     """The cost up to knot `end` (a run scored then: a jump's touchdown) is the cost of the
     plan cut at that knot, its error there the terminal one. Where the run is scored
-    there, no term carries the null weight: the plan sees the rest of the run."""
+    there, no term carries the null weight: the plan sees the rest of the run. Where it is
+    judged there too (scored before its episode ends), the error there is all it counts."""
     E, Js, U = RNG.normal(size=(9, 3)), RNG.normal(size=(9, 3, 2)), RNG.normal(size=(8, 2))
     weights, K = np.array([0.1, 1.0, 2.0, 0.5, 3.0]), np.ones(3)
     for end in (1, 4, 8):
-        cut = plan_cost.batch(E[: end + 1], Js[: end + 1], U[:end], K, weights, float(end), 0.0)
-        np.testing.assert_allclose(plan_cost.batch(E, Js, U, K, weights, float(end), 0.0), cut)
-    whole = plan_cost.batch(E, Js, U, K, weights, 8.0, 0.0)
-    assert plan_cost.batch(E, Js, U, K, weights, 4.0, 0.0) != whole
+        cut = plan_cost.batch(E[: end + 1], Js[: end + 1], U[:end], K, weights, end, 0.0, 0.0)
+        np.testing.assert_allclose(plan_cost.batch(E, Js, U, K, weights, end, 0.0, 0.0), cut)
+    whole = plan_cost.batch(E, Js, U, K, weights, 8.0, 0.0, 0.0)
+    assert plan_cost.batch(E, Js, U, K, weights, 4.0, 0.0, 0.0) != whole
     # scored at the end: the cost of the same plan with no null weight anywhere
     no_null = np.array([*weights[:4], 0.0])
-    scored = plan_cost.batch(E, Js, U, K, weights, 4.0, 1.0)
-    np.testing.assert_array_equal(scored, plan_cost.batch(E, Js, U, K, no_null, 4.0, 0.0))
-    assert scored < plan_cost.batch(E, Js, U, K, weights, 4.0, 0.0)
+    scored = plan_cost.batch(E, Js, U, K, weights, 4.0, 1.0, 0.0)
+    np.testing.assert_array_equal(scored, plan_cost.batch(E, Js, U, K, no_null, 4.0, 0.0, 0.0))
+    assert scored < plan_cost.batch(E, Js, U, K, weights, 4.0, 0.0, 0.0)
+    # judged there: the terminal term (and the effort) alone, whatever the running weight
+    terminal = np.array([*weights[:1], 0.0, *weights[2:4], 0.0])
+    judged = plan_cost.batch(E, Js, U, K, weights, 4.0, 1.0, 1.0)
+    np.testing.assert_array_equal(judged, plan_cost.batch(E, Js, U, K, terminal, 4.0, 0.0, 0.0))
+    effort = 0.5 * 0.1 * 0.5 * (U[:4] ** 2).sum()
+    np.testing.assert_allclose(judged, 2.0 * 0.5 * (E[4] ** 2).sum() + effort, rtol=1e-12)
 
 
 @pytest.mark.parametrize("constrain", [True, False])
@@ -166,14 +173,16 @@ def test_near_the_goal_the_samples_are_as_small_as_the_inputs_it_needs():
     assert (cost(NSAMPC(**NSA_GAINS)) < 0.7 * cost(NSAMPC(**NSA_GAINS, iterations=0))).all()
 
 
-@pytest.mark.parametrize("end, scored", [(8.0, 0.0), (4.0, 0.0), (4.0, 1.0)])
-def test_the_residuals_square_to_the_plans_cost(end, scored):
+@pytest.mark.parametrize(
+    "end, scored, judged", [(8.0, 0.0, 0.0), (4.0, 0.0, 0.0), (4.0, 1.0, 0.0), (4.0, 1.0, 1.0)]
+)
+def test_the_residuals_square_to_the_plans_cost(end, scored, judged):
     """C = (|rE|^2 + |rU|^2) / 2, the null weight and the scored end included: the
     least-squares form a Gauss-Newton step descends is the cost the planner ranks by."""
     E, Js, U = RNG.normal(size=(9, 3)), RNG.normal(size=(9, 3, 2)), RNG.normal(size=(8, 2))
     weights, K = np.array([0.1, 1.0, 2.0, 0.5, 3.0]), np.array([1.0, 2.0, 0.5])
-    rE, rU = plan_residuals.batch(E, Js, U, K, weights, end, scored)
-    cost = plan_cost.batch(E, Js, U, K, weights, end, scored)
+    rE, rU = plan_residuals.batch(E, Js, U, K, weights, end, scored, judged)
+    cost = plan_cost.batch(E, Js, U, K, weights, end, scored, judged)
     np.testing.assert_allclose(((rE**2).sum() + (rU**2).sum()) / 2, cost, rtol=1e-12)
     assert (rE[int(end) + 1 :] == 0).all() and (rU[int(end) :] == 0).all()  # past the end
 

@@ -22,13 +22,14 @@ lm_steps) beside its samples: a Gauss-Newton step within the same rounds. A plan
 dearer than its nominal on the model (elitism), and the last command's plan, moved on by
 the time since (the model's `period`), competes with it, so that the commands follow a
 plan rather than chatter. Where the model tells when the run will be scored (a jump's
-touchdown, System.time_to_score), the cost stops there. With `replan` the planner plans only every
-`replan` seconds and follows its plan in between (a robot whose control rate is faster
-than its planning). The NSA ingredients' effect is measurable one by one: `warm_start`
-(NSA's nominal, or IKC's), `avoid` (the cost's null weight) and `constrain` (every knot
-scaled into the actuators' limits, as the runner scales a command, at its predicted state
-where the model's limits move with it: a joint nearing its stop; off, the runner limits
-only what is sent).
+touchdown, System.time_to_score), the cost stops there, and where the run is judged there
+(scored before its episode ends) the error then is all it counts. With `replan` the
+planner plans only every `replan` seconds and follows its plan in between (a robot whose
+control rate is faster than its planning). The NSA ingredients' effect is measurable one
+by one: `warm_start` (NSA's nominal, or IKC's), `avoid` (the cost's null weight) and
+`constrain` (every knot scaled into the actuators' limits, as the runner scales a command,
+at its predicted state where the model's limits move with it: a joint nearing its stop;
+off, the runner limits only what is sent).
 
 The samples' perturbations are one fixed table drawn from `seed`, the same for every point
 and every step: a plan depends on its point alone, so a sweep gives the same commands
@@ -81,18 +82,21 @@ def weighted_v(e, J, K, avoid, v):
 
 
 @kernel(
-    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8, f8, f8[:])",
-    "(k,n),(k,n,m),(h,m),(n),(w),(),()->()",
+    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8, f8, f8, f8[:])",
+    "(k,n),(k,n,m),(h,m),(n),(w),(),(),()->()",
 )
-def plan_cost(E, Js, U, K, weights, end, scored, cost):
+def plan_cost(E, Js, U, K, weights, end, scored, judged, cost):
     """C of one plan: errors E (H + 1, n) and J (H + 1, n, m) at its knots and its end,
     inputs U (H, m); weights = (h, running, terminal, effort, avoid). It counts the knots
-    up to `end` (<= H). Where the run is `scored` there (nonzero: a jump's touchdown),
-    E[end] is the error it is judged by and the plan sees the whole rest of the run, so
-    no V in it carries the null weight: the weight stands for what lies beyond the plan
-    (docs/method.md, "A run scored before the window ends"), and nothing does."""
+    up to `end` (<= H). Where the run is `scored` there (nonzero: a jump's touchdown), the
+    plan sees the whole rest of the run, so no V in it carries the null weight: the
+    weight stands for what lies beyond the plan (docs/method.md, "A run scored before the
+    window ends"), and nothing does. Where it is also `judged` there (nonzero: scored
+    before the episode ends), E[end] is the error it is judged by, and the only one the
+    cost counts: no running term."""
     h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
     null = avoid if scored == 0.0 else 0.0
+    running = running if judged == 0.0 else 0.0
     H = min(U.shape[0], int(end))
     v = scratch(1)
     total = 0.0
@@ -107,10 +111,10 @@ def plan_cost(E, Js, U, K, weights, end, scored, cost):
 
 
 @kernel(
-    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8, f8, f8[:, :], f8[:, :])",
-    "(k,n),(k,n,m),(h,m),(n),(w),(),()->(k,n),(h,m)",
+    "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8, f8, f8, f8[:, :], f8[:, :])",
+    "(k,n),(k,n,m),(h,m),(n),(w),(),(),()->(k,n),(h,m)",
 )
-def plan_residuals(E, Js, U, K, weights, end, scored, rE, rU):
+def plan_residuals(E, Js, U, K, weights, end, scored, judged, rE, rU):
     """The residuals of plan_cost, C = (|rE|^2 + |rU|^2) / 2: rE[k] = sqrt(w_k) M lambda_k
     with w_k the weight plan_cost gives V_k (zero where it counts no V) and M = I +
     (sqrt(1 + avoid) - 1) P_N, so that |M lambda|^2 = |lambda|^2 + avoid |P_N lambda|^2
@@ -118,6 +122,7 @@ def plan_residuals(E, Js, U, K, weights, end, scored, rE, rU):
     The least-squares form of the cost, which a Gauss-Newton step (lm_steps) descends."""
     h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
     weight = avoid if scored == 0.0 else 0.0  # the null weight, none in a scored window
+    running = running if judged == 0.0 else 0.0  # the error at the score alone, if judged
     stretch = np.sqrt(1.0 + weight) - 1.0
     n = Js.shape[1]
     H = min(U.shape[0], int(end))
@@ -301,12 +306,15 @@ class Planning:
         weights = np.array([h, self.running, self.terminal, self.effort, self.avoid_weight])
         K = np.asarray(self.K)
         # Where the model can tell when a run is scored (a jump's touchdown), the cost
-        # stops at the knot that reaches it: the error then is what counts.
+        # stops at the knot that reaches it; where the run is judged there (scored before
+        # its episode ends), the error then is all that counts.
         left = model.time_left()
-        end, scored = np.full(B, float(H + T)), np.zeros(B)
+        end, scored, judged = np.full(B, float(H + T)), np.zeros(B), np.zeros(B)
         if left is not None:
             reach = np.ceil(left / h - 1e-9)
             end, scored = np.clip(reach, 1.0, H + T), (reach <= H + T).astype(float)
+            judged = scored * model.judged_at_score(left)
+        ends = (end[:, None], scored[:, None], judged[:, None])
 
         def limited(U, within=limits):
             """U (P, ..., m) scaled into the limits `within` of its P points, if constrained."""
@@ -364,10 +372,10 @@ class Planning:
             E = np.stack(E, axis=1).reshape(B, S, H + T + 1, n)
             Js = np.stack(Js, axis=1).reshape(B, S, H + T + 1, n, m)
             inputs = np.stack(inputs, axis=1).reshape(B, S, H + T, m)
-            cost = plan_cost.batch(E, Js, inputs, K, weights, end[:, None], scored[:, None])
+            cost = plan_cost.batch(E, Js, inputs, K, weights, *ends)
             if not residuals:
                 return inputs, cost
-            rE, rU = plan_residuals.batch(E, Js, inputs, K, weights, end[:, None], scored[:, None])
+            rE, rU = plan_residuals.batch(E, Js, inputs, K, weights, *ends)
             return inputs, cost, np.concatenate([rE.reshape(B, S, -1), rU.reshape(B, S, -1)], -1)
 
         # The last command's plan, moved on by the time since, competes with the nominal:

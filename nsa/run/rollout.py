@@ -484,7 +484,8 @@ def _closed_loop(
     # a planner's model of the plant: one per episode, which carries its last plan
     # (getattr: the runner also runs command-only objects, such as the ceiling's follower)
     planner = getattr(controller, "predicts", False)
-    plant = system.prediction(batch, target, hold * system.dt) if planner else None
+    period, ends = hold * system.dt, steps * system.dt  # the episode ends with its last step
+    plant = system.prediction(batch, target, period, ends) if planner else None
 
     for k in range(steps + 1):
         diverged = failures.diverged

@@ -239,15 +239,16 @@ class System:
         """Whether the system declares the model a planning controller needs (`prediction`)."""
         return type(self).jacobian is not System.jacobian
 
-    def prediction(self, sim, target: np.ndarray, period: float) -> StateKinematics:
+    def prediction(self, sim, target, period: float, ends: float = np.inf) -> StateKinematics:
         """The model a planning controller (nsa.control.mpc) predicts the points of `sim`
-        with, towards `target`, commanding every `period` seconds; made once per episode.
+        with, towards `target`, commanding every `period` seconds; made once per episode,
+        which `ends` at that time (s on the simulations' clock; nsa.systems.prediction).
         By default the kinematics xdot = f + J(x) u with J from `jacobian` and f held at
         what the controller measures (nsa.systems.prediction). A system whose J depends
         on more than the control state gives its own."""
         if not self.predicts:
             raise SpecError(f"{self.name}: no kinematic model for planning controllers yet")
-        return StateKinematics(self, sim, target, period)
+        return StateKinematics(self, sim, target, period, ends)
 
     def error(self, target: np.ndarray, x: np.ndarray) -> np.ndarray:
         """e = x_d (-) x: the difference, with angular components wrapped."""

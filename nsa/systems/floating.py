@@ -55,10 +55,10 @@ class FloatingBase(KeepsRanges, System):
         (B, m): by default the attitude alone. Observed and predicted states alike."""
         return Observation(phi, J, f)
 
-    def prediction(self, sim, target: np.ndarray, period: float) -> MomentumKinematics:
+    def prediction(self, sim, target, period: float, ends: float = np.inf) -> MomentumKinematics:
         """The attitude under the joints' rates, J_b and I_c^-1 from `momentum_source`, the
         joints read from `sim` when a plan starts (nsa.systems.momentum_prediction)."""
-        return MomentumKinematics(self, self.momentum_source(sim), sim, target, period)
+        return MomentumKinematics(self, self.momentum_source(sim), sim, target, period, ends)
 
     def momentum_source(self, sim):
         """Where the model reads J_b and I_c^-1 at predicted joints: MuJoCo's position

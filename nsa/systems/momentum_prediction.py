@@ -95,12 +95,12 @@ class FloatingState(NamedTuple):
 class MomentumKinematics(PlantModel):
     """The model of a FloatingBase, J_b and I_c^-1 read from `source` (`at(q)`: a
     MomentumProbe or a MomentumTwin), of the points of `sim` towards `target`, commanding
-    every `period` seconds."""
+    every `period` seconds, in an episode that `ends` then."""
 
     limits_vary = True  # a joint nearing its stop narrows its servo's range
 
-    def __init__(self, system, source, sim, target: np.ndarray, period: float):
-        super().__init__(system, sim, target, period)
+    def __init__(self, system, source, sim, target, period: float, ends: float = np.inf):
+        super().__init__(system, sim, target, period, ends)
         self.source = source
         # the stop rule's joints, as columns of q (a slice where they are all of them)
         columns = [list(system.attitude.qpos).index(a) for a in system.stops.qpos]

@@ -34,18 +34,20 @@ class PlanState(NamedTuple):
 
 class PlantModel:
     """What every model holds: its system and the simulations of its points (`sim`, None
-    for a model of the kinematics alone), the target, the time between commands, the
-    planner's memory, and when each point's run is predicted to be scored. Subclasses give
-    the plan states (start, state, error, jacobian, drift, advance)."""
+    for a model of the kinematics alone), the target, the time between commands, when the
+    episode `ends` (s on the simulations' clock), the planner's memory, and when each
+    point's run is predicted to be scored. Subclasses give the plan states (start, state,
+    error, jacobian, drift, advance)."""
 
     # Whether the input limits move with the predicted state; a model where they do also
     # gives `limits(s, now)`. By default the limits measured now hold over the whole plan.
     limits_vary = False
 
-    def __init__(self, system, sim, target: np.ndarray, period: float):
+    def __init__(self, system, sim, target: np.ndarray, period: float, ends: float = np.inf):
         self.system, self.sim = system, sim
         self.target = np.asarray(target, dtype=float)[: system.n]
         self.period = float(period)  # s between the controller's commands
+        self.ends = float(ends)
         # What a planner carries from one command to the next (its last plan, per point):
         # the runner makes one model per episode, so it starts empty with each.
         self.memory: dict = {}
@@ -54,6 +56,13 @@ class PlantModel:
         """(B,) s until each point's run is predicted to be scored (System.time_to_score),
         None where the runs end at the horizon or there is no simulation to tell from."""
         return None if self.sim is None else self.system.time_to_score(self.sim)
+
+    def judged_at_score(self, left: np.ndarray) -> np.ndarray:
+        """(B,) whether each run, scored `left` (B,) s from now (time_left), is scored
+        before its episode ends: then its error there is what it is judged by. Where the
+        episode ends first (a flight that lands after the horizon), the run is judged
+        at the end by the rule of every other run."""
+        return self.sim.time + left < self.ends
 
 
 class StateKinematics(PlantModel):
