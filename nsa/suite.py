@@ -16,7 +16,8 @@ environment's control step). Delay and noise are left to the agent. An episode s
   `env.task.controls(obs, u)` makes the controls of an input u the runner's way, and
   `env.task.limits(obs)` gives a controller the limits (InputLimits, one point).
 - planners: `env.task.model` is the episode's model of the plant (System.prediction, None
-  where the system has none), which a planning controller takes as its fifth argument.
+  where the system has none), which a planning controller takes as its fifth argument;
+  the episode ends at the environment's time limit, as the model knows.
 - observation: `state` x (file units are not used here: radians), `error` e = x_d (-) x,
   `jacobian` J, `drift` f, `input_map` G and `input_offset` c (controls = G u + c),
   `control_range`, `range_gradient` (the gradient in u of the system's joint-range
@@ -103,8 +104,12 @@ class SingleSim(OneData):
 class Stabilize(control.Task):
     """Bring the system to the benchmark's target and hold it there."""
 
-    def __init__(self, system: System, benchmark: Benchmark, initial=None, random=None):
+    def __init__(
+        self, system: System, benchmark: Benchmark, initial=None, random=None, time_limit=None
+    ):
         self.system, self.bench = system, benchmark
+        # when an episode ends (the environment's time limit), for a planner's model
+        self.time_limit = benchmark.horizon if time_limit is None else float(time_limit)
         self.target = benchmark.target_state(system)
         self.tolerance = benchmark.tolerances(system)
         self.initial = None if initial is None else system.to_internal(initial)
@@ -134,8 +139,7 @@ class Stabilize(control.Task):
         physics.observe_stage = self.system.observe_stage
         # A planner's model of the plant, as the runner makes it: one per episode.
         period = self.bench.sensing.hold_steps(self.system.dt) * self.system.dt
-        predicts = self.system.predicts
-        ends = self.bench.horizon  # the environment's time limit
+        predicts, ends = self.system.predicts, self.time_limit
         self.model = self.system.prediction(sim, self.target, period, ends) if predicts else None
 
     def before_step(self, action, physics):
@@ -268,6 +272,5 @@ def load(
         "n_sub_steps": benchmark.sensing.hold_steps(system.dt),
         **(environment_kwargs or {}),
     }
-    return control.Environment(
-        physics, Stabilize(system, benchmark, **(task_kwargs or {})), **env_kwargs
-    )
+    task = Stabilize(system, benchmark, time_limit=env_kwargs["time_limit"], **(task_kwargs or {}))
+    return control.Environment(physics, task, **env_kwargs)

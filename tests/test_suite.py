@@ -61,8 +61,15 @@ DEFAULT_CONTROLLERS = [
 ]
 
 
-# The planners, on a benchmark of theirs: the environment hands them the model.
-PLANNERS = [("unicycle", "mpc", "nsa_mpc", 1.0), ("tailed_robot", "flight_mpc", "nsa_mpc", 0.1)]
+# The planners, on a benchmark of theirs: the environment hands them the model. A jump
+# to its touchdown (scored there, and judged by its error there) and cut short of it by a
+# time limit before the touchdown (judged at the time limit: the model knows the limit).
+PLANNERS = [
+    ("unicycle", "mpc", "nsa_mpc", 1.0),
+    ("tailed_robot", "flight_mpc", "nsa_mpc", 0.1),
+    ("tailed_robot", "jump_mpc", "nsa_mpc", 0.8),
+    ("tailed_robot", "jump_mpc", "nsa_mpc", 0.3),
+]
 
 
 @pytest.mark.parametrize(
@@ -78,7 +85,7 @@ def test_the_environment_runs_the_runners_trajectory(name, task, label, horizon)
     controller = bench.build_controllers()[label]
     x0 = bench.initial_states(system)[len(bench.initial_states(system)) // 3]
     recorded = []
-    rollout(
+    run = rollout(
         system,
         controller,
         x0[None],
@@ -103,4 +110,5 @@ def test_the_environment_runs_the_runners_trajectory(name, task, label, horizon)
     assert states.shape == runner.shape
     assert np.abs(states - runner).max() < 1e-9
     assert np.abs(states[-1] - states[0]).max() > 1e-3  # it moved: the check is not vacuous
-    assert last.discount == 1.0  # the time limit, not a divergence
+    # the time limit, not a divergence; or the scoring, where the runner scored the run
+    assert last.discount == (0.0 if run.records["scored"][0] else 1.0)
