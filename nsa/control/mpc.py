@@ -81,6 +81,18 @@ def weighted_v(e, J, K, avoid, v):
     v[0] = 0.5 * total
 
 
+@jit
+def counted_weights(weights, scored, judged):
+    """(h, running, terminal, effort, null) of weights = (h, running, terminal, effort,
+    avoid) as a plan's cost counts them: no null weight where the run is `scored` within
+    the plan (nothing lies beyond it), no running term where it is also `judged` there
+    (its error then is all it is judged by)."""
+    h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
+    null = avoid if scored == 0.0 else 0.0
+    running = running if judged == 0.0 else 0.0
+    return h, running, terminal, effort, null
+
+
 @kernel(
     "void(f8[:, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8, f8, f8, f8[:])",
     "(k,n),(k,n,m),(h,m),(n),(w),(),(),()->()",
@@ -93,10 +105,8 @@ def plan_cost(E, Js, U, K, weights, end, scored, judged, cost):
     weight stands for what lies beyond the plan (docs/method.md, "A run scored before the
     window ends"), and nothing does. Where it is also `judged` there (nonzero: scored
     before the episode ends), E[end] is the error it is judged by, and the only one the
-    cost counts: no running term."""
-    h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
-    null = avoid if scored == 0.0 else 0.0
-    running = running if judged == 0.0 else 0.0
+    cost counts: no running term (counted_weights)."""
+    h, running, terminal, effort, null = counted_weights(weights, scored, judged)
     H = min(U.shape[0], int(end))
     v = scratch(1)
     total = 0.0
@@ -120,9 +130,7 @@ def plan_residuals(E, Js, U, K, weights, end, scored, judged, rE, rU):
     (sqrt(1 + avoid) - 1) P_N, so that |M lambda|^2 = |lambda|^2 + avoid |P_N lambda|^2
     (P_N is an orthogonal projector); rU[k] = sqrt(effort h) U[k] over the knots counted.
     The least-squares form of the cost, which a Gauss-Newton step (lm_steps) descends."""
-    h, running, terminal, effort, avoid = weights[0], weights[1], weights[2], weights[3], weights[4]
-    weight = avoid if scored == 0.0 else 0.0  # the null weight, none in a scored window
-    running = running if judged == 0.0 else 0.0  # the error at the score alone, if judged
+    h, running, terminal, effort, weight = counted_weights(weights, scored, judged)
     stretch = np.sqrt(1.0 + weight) - 1.0
     n = Js.shape[1]
     H = min(U.shape[0], int(end))
@@ -314,7 +322,7 @@ class Planning:
             reach = np.ceil(left / h - 1e-9)
             end, scored = np.clip(reach, 1.0, H + T), (reach <= H + T).astype(float)
             judged = scored * model.judged_at_score(left)
-        ends = (end[:, None], scored[:, None], judged[:, None])
+        scoring = (end[:, None], scored[:, None], judged[:, None])
 
         def limited(U, within=limits):
             """U (P, ..., m) scaled into the limits `within` of its P points, if constrained."""
@@ -372,10 +380,10 @@ class Planning:
             E = np.stack(E, axis=1).reshape(B, S, H + T + 1, n)
             Js = np.stack(Js, axis=1).reshape(B, S, H + T + 1, n, m)
             inputs = np.stack(inputs, axis=1).reshape(B, S, H + T, m)
-            cost = plan_cost.batch(E, Js, inputs, K, weights, *ends)
+            cost = plan_cost.batch(E, Js, inputs, K, weights, *scoring)
             if not residuals:
                 return inputs, cost
-            rE, rU = plan_residuals.batch(E, Js, inputs, K, weights, *ends)
+            rE, rU = plan_residuals.batch(E, Js, inputs, K, weights, *scoring)
             return inputs, cost, np.concatenate([rE.reshape(B, S, -1), rU.reshape(B, S, -1)], -1)
 
         # The last command's plan, moved on by the time since, competes with the nominal:
