@@ -8,7 +8,6 @@ from test_qp_solve import clarabel
 
 from nsa.benchmark import benchmark_path, load_benchmark
 from nsa.control import NSA, NSAQP, InputLimits
-from nsa.control.qp import limit_rows
 from nsa.core.linalg import bdot, bmv, left_pinv, null_direction
 from nsa.run.rollout import rollout
 from nsa.systems import get_system
@@ -68,7 +67,8 @@ def test_the_batched_solution_is_clarabels():
     u, events = qp.command(e, J, f, lim)
     lam, r = qp.target_rate(e, J, f)
     J_pinv = left_pinv.batch(J)
-    A, b = limit_rows(lim)
+    A = np.concatenate([lim.G, -lim.G], axis=1)  # lo <= G u + c <= hi, all bounds finite
+    b = np.concatenate([lim.hi - lim.c, lim.c - lim.lo], axis=1)
     for i in np.flatnonzero(~events["qp_fallback"])[:25]:
         # min |J u - r|^2 + eps s |u - u*|^2, written out without the implementation's H, g
         scale = (J[i] ** 2).sum() / 2

@@ -188,3 +188,19 @@ def test_max_iterations_reported():
     assert needs_more.any()
     assert np.all(res.status[needs_more] == Status.MAX_ITER)
     assert np.all(full.status == Status.SOLVED)
+
+
+def test_a_point_whose_H_is_not_positive_definite_is_not_solved_alone():
+    """A point whose H is singular (or indefinite) to rounding reports NOT_CONVEX with u
+    NaN; the batch's other points are solved as they are alone."""
+    rng = np.random.default_rng(17)
+    H, g, A, b = random_qps(rng, 6, 3, 4)
+    H[1] = np.diag([1.0, 1.0, 0.0])
+    H[4] = np.diag([1.0, -1.0, 2.0])
+    res = solve_full(H, g, A, b)
+    bad = np.isin(np.arange(6), [1, 4])
+    assert np.all(res.status[bad] == Status.NOT_CONVEX) and np.isnan(res.u[bad]).all()
+    assert np.all(res.status[~bad] == Status.SOLVED)
+    for i in np.flatnonzero(~bad):
+        alone = solve_full(H[i : i + 1], g[i : i + 1], A[i : i + 1], b[i : i + 1])
+        np.testing.assert_array_equal(alone.u[0], res.u[i])

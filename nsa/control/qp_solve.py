@@ -1,4 +1,4 @@
-"""Batched dual active-set solver for tiny dense strictly convex QPs.
+"""Dual active-set solver for tiny dense strictly convex QPs, per point and compiled.
 
     minimise 0.5 u^T H u + g^T u   subject to   A u <= b,      per batch point,
 
@@ -16,11 +16,11 @@ change V^T z per unit step and the curvature sigma = |z|^2.
 
 At most m constraints are active (independent rows of A), so the working set lives in m
 slots, and the inverse S = (V_W^T V_W)^-1 (slots x slots) is kept by rank-one updates: an
-iteration is a few batched products on (B, m, p) arrays, no factorisation. numpy's
-batched solvers cost about a microsecond per tiny matrix, which would dominate at B = 2000.
+iteration is a few small products, no factorisation. One point's solve is one compiled
+function (`dual_active_set`, a `kernel`: the same code serves one point and a batch, each
+point iterating as long as it needs and no longer), its temporaries on the stack.
 
-Points finish at different iterations; the loop runs only on the unfinished ones. Dual
-feasibility (lambda >= 0) holds throughout, so a point stops exactly when it is primal
+Dual feasibility (lambda >= 0) holds throughout, so a point stops exactly when it is primal
 feasible, and is infeasible when a violated constraint is a combination of the active ones
 with no multiplier left to drop. A warm start is the previous step's active set, kept
 where its multipliers come out non-negative (a dual-feasible start), dropped elsewhere.
@@ -33,11 +33,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from nsa.core.compiled import index_scratch, jit, kernel, scratch
+
 
 class Status(IntEnum):
     SOLVED = 0
     INFEASIBLE = 1
     MAX_ITER = 2
+    NOT_CONVEX = 3  # H is not positive definite to rounding: nothing is solved
 
 
 class QPResult(NamedTuple):
@@ -71,286 +74,287 @@ def solve_full(
     feas_tol: float = FEAS_TOL,
     dep_tol: float = DEP_TOL,
 ) -> QPResult:
+    """The QPs of a batch, each point by `dual_active_set`; `warm` (B, p) the working sets
+    to start from (a previous step's `active`), `max_iter` the passes a point may take."""
     H, g, b = np.asarray(H, float), np.asarray(g, float), np.asarray(b, float)
     A = np.asarray(A, float)
-    B, m = g.shape
-    p = b.shape[-1]
-    if max_iter is None:
-        # GI needs a few passes per active constraint in practice; the bound only guards
-        # against cycling in degenerate cases, which is then reported as MAX_ITER.
-        max_iter = 3 * (p + m) + 10
-    W = _inverse_cholesky(H)
-    # V (B, m, p); a shared A is one BLAS call (numpy's batched matmul of tiny matrices
-    # is several times slower).
-    V = np.tensordot(W, A, axes=([2], [1])) if A.ndim == 2 else W @ np.swapaxes(A, -1, -2)
-    Wg = _mv(W, g)
-    s0 = -np.einsum("...mp,...m->...p", V, Wg) - b  # A u0 - b
-    u0 = -_mv(np.swapaxes(W, -1, -2), Wg)
-    # Slacks are compared with feas_tol after scaling by 1 / (|a_i| (1 + |u0|)). A zero
-    # row (0 <= b_i) is no constraint on u: scale 0 leaves it out of the loop, which can
-    # neither satisfy it nor violate it; where b_i < 0 the point is infeasible, whatever u.
-    u0_norm = np.sqrt(np.einsum("bi,bi->b", u0, u0))
-    row_norm = np.broadcast_to(np.linalg.norm(A, axis=-1), b.shape)
-    zero_row = row_norm == 0.0
-    with np.errstate(divide="ignore"):
-        scale = np.where(zero_row, 0.0, 1.0 / (row_norm * (1.0 + u0_norm)[:, None]))
-    vq2 = np.einsum("bmp,bmp->bp", V, V)  # |v_i|^2 = (A H^-1 A^T)_ii
-
-    state = _State.cold(V, s0, min(m, p))
-    if warm is not None:
-        warm = np.broadcast_to(np.asarray(warm, bool), (B, p))
-        hot = np.flatnonzero(warm.any(axis=-1))  # only these pay for the warm start
-        if hot.size:
-            state.set(hot, _State.warm(V[hot], s0[hot], warm[hot], min(m, p), dep_tol))
-
-    status = np.full(B, Status.MAX_ITER, dtype=np.int8)
-    lam = np.zeros((B, p))
-    active = np.zeros((B, p), bool)
-    # Only points that violate a constraint at their start enter the loop.
-    todo = np.any(~state.active & (state.s * scale > feas_tol), axis=-1)
-    if warm is not None:  # the points that leave now are either cold (lambda = 0) or warm
-        lam[:], active[:] = state.outputs()
-    status[~todo] = Status.SOLVED
-    it = 0
-    if todo.any():
-        idx = np.flatnonzero(todo)
-        it = _dual_loop(
-            state.take(idx),
-            s0[idx],
-            scale[idx],
-            vq2[idx],
-            idx,
-            lam,
-            active,
-            status,
-            feas_tol,
-            max_iter,
-            dep_tol,
-        )
-    u = u0 - _mv(np.swapaxes(W, -1, -2), _mv(V, lam))
-    status[(zero_row & (b < 0.0)).any(axis=-1)] = Status.INFEASIBLE
-    return QPResult(u, lam, active, status, it)
+    m, p = g.shape[-1], b.shape[-1]
+    max_iter = default_passes(m, p) if max_iter is None else max_iter
+    warm = np.zeros(p, dtype=bool) if warm is None else np.asarray(warm, dtype=bool)
+    u, lam, active, status, passes = dual_active_set.batch(
+        H, g, A, b, warm, max_iter, feas_tol, dep_tol
+    )
+    return QPResult(u, lam, active, status.astype(np.int8), int(passes.max(initial=0)))
 
 
-class _State:
-    """The dual iterate of n points: V (n, m, p), slacks s (n, p), working set in k slots
-    (slot (n, k) constraint index, p = empty), S (n, k, k), slot multipliers lam (n, k)."""
-
-    def __init__(self, V, s, slot, S, lam, active):
-        self.V, self.s, self.slot, self.S, self.lam = V, s, slot, S, lam
-        self.active = active  # (n, p) bool, the same set as `slot`, kept for cheap masks
-
-    @classmethod
-    def cold(cls, V, s0, k):
-        n, _, p = V.shape
-        return cls(
-            V,
-            s0.copy(),
-            np.full((n, k), p),
-            np.zeros((n, k, k)),
-            np.zeros((n, k)),
-            np.zeros((n, p), bool),
-        )
-
-    @classmethod
-    def warm(cls, V, s0, warm, k, dep_tol):
-        """The previous working set, its constraints added one by one (rank-one updates of
-        S), then lambda_W = S s0_W; kept only where lambda_W >= 0, the set still
-        independent and no larger than k; cold elsewhere."""
-        n, _, p = V.shape
-        state = cls.cold(V, s0, k)
-        count = warm.sum(axis=-1)
-        ok = count <= k
-        order = np.argsort(~warm, axis=-1, kind="stable")[:, :k]  # warm indices first
-        rows = np.arange(n)
-        for j in range(min(int(count.max(initial=0)), k)):
-            has = ok & (count > j)
-            q = np.where(has, order[:, j], p)
-            r, z, sigma, vq2 = state.direction(np.where(has, q, 0))
-            good = sigma > dep_tol * vq2
-            ok &= good | ~has
-            add = has & good
-            w = r
-            w[rows, j] = -1.0
-            c = np.where(add, 1.0 / np.where(add, sigma, 1.0), 0.0)
-            state.S += (c[:, None] * w)[:, :, None] * w[:, None, :]
-            state.slot[add, j] = q[add]
-        state.lam = _mv(state.S, state.gather(s0))
-        ok &= np.all(state.lam >= 0.0, axis=-1)
-        state.S[~ok] = 0.0
-        state.lam[~ok] = 0.0
-        state.slot[~ok] = p
-        state.active = warm & ok[:, None]
-        state.s = s0 - state.slope_times(state.lam)
-        return state
-
-    @property
-    def used(self):
-        return self.slot < self.V.shape[-1]
-
-    def gather(self, x):
-        """x (n, p) at the slots (n, k); zero in empty ones."""
-        p = self.V.shape[-1]
-        return np.take_along_axis(x, np.minimum(self.slot, p - 1), axis=-1) * self.used
-
-    def slot_columns(self):
-        """V_W^T (n, k, m): the working set's columns, zero in empty slots."""
-        p = self.V.shape[-1]
-        rows = np.arange(len(self.slot))[:, None]
-        return self.V[rows, :, np.minimum(self.slot, p - 1)] * self.used[:, :, None]
-
-    def slope_times(self, lam_slots):
-        """V^T V_W lam (n, p): how the slacks fall with slot multipliers lam."""
-        return np.einsum(
-            "nmp,nm->np", self.V, np.einsum("nkm,nk->nm", self.slot_columns(), lam_slots)
-        )
-
-    def direction(self, q):
-        """For constraint q (n,): r (n, k) = S V_W^T v_q, z = v_q - V_W r, sigma = |z|^2,
-        and |v_q|^2 (the scale for the dependence test)."""
-        vq = self.V[np.arange(len(q)), :, q]
-        VWT = self.slot_columns()
-        r = _mv(self.S, _mv(VWT, vq))
-        z = vq - np.einsum("nkm,nk->nm", VWT, r)
-        return r, z, np.einsum("nm,nm->n", z, z), np.einsum("nm,nm->n", vq, vq)
-
-    def take(self, idx):
-        return _State(
-            self.V[idx], self.s[idx], self.slot[idx], self.S[idx], self.lam[idx], self.active[idx]
-        )
-
-    def set(self, idx, other):
-        self.s[idx], self.slot[idx], self.S[idx], self.lam[idx], self.active[idx] = (
-            other.s,
-            other.slot,
-            other.S,
-            other.lam,
-            other.active,
-        )
-
-    def outputs(self):
-        """Multipliers (n, p), scattered from the slots, and the working set (n, p)."""
-        n, _, p = self.V.shape
-        lam = np.zeros((n, p + 1))
-        np.put_along_axis(lam, self.slot, self.lam, axis=-1)
-        return np.maximum(lam[:, :p], 0.0), self.active.copy()
+@jit
+def default_passes(m, p):
+    """The passes a point may take by default: GI needs a few per active constraint in
+    practice; the bound only guards against cycling in degenerate cases, which is then
+    reported as MAX_ITER."""
+    return 3 * (p + m) + 10
 
 
-def _dual_loop(
-    state, s0, scale, vq2, idx, lam_out, active_out, status, feas_tol, max_iter, dep_tol
-) -> int:
-    """Goldfarb-Idnani iterations on the points `idx`; writes their results into the
-    outputs and `status`. Finished points stay in the arrays with zero steps (cheaper than
-    removing them every pass) until half have finished, then the rest are compacted."""
-    p = s0.shape[-1]
-    n = idx.size
-    q = np.full(n, -1)  # the constraint being added; -1: pick the most violated next
-    lq = np.zeros(n)  # its multiplier, grown by partial steps before it joins
-    finished = np.zeros(n, bool)
-    infeasible_any = np.zeros(n, bool)
-    rows = np.arange(n)
-    it = 0
+@jit
+def _inverse_cholesky(H, W):
+    """W <- L^-1 (m, m), lower triangular, for H = L L^T; whether H is positive definite
+    to rounding (every pivot above m eps times H's largest diagonal entry)."""
+    m = H.shape[0]
+    L = scratch((m, m))
+    tiny = 0.0
+    for i in range(m):
+        tiny = max(tiny, m * EPS * H[i, i])
+    for j in range(m):
+        for i in range(j, m):
+            s = H[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                if not s > tiny:  # NaN too
+                    return False
+                L[j, j] = np.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    for i in range(m):  # row i of L W = I, by forward substitution
+        for c in range(m):
+            W[i, c] = 0.0
+        W[i, i] = 1.0 / L[i, i]
+        for c in range(i):
+            s = 0.0
+            for k in range(c, i):
+                s += L[i, k] * W[k, c]
+            W[i, c] = -s / L[i, i]
+    return True
 
-    def flush(sel):
-        """Refine and write out the points `sel` of the current arrays."""
-        f = state.take(sel)
+
+@jit
+def _direction(V, S, slot, q, r, z):
+    """For constraint q: r (k,) = S V_W^T v_q, z (m,) = v_q - V_W r; returns sigma = |z|^2
+    and |v_q|^2 (the scale of the dependence test). Empty slots (index p) count as zero."""
+    m, p = V.shape
+    k = len(slot)
+    y = scratch(k)
+    for i in range(k):
+        y[i] = 0.0
+        if slot[i] < p:
+            for c in range(m):
+                y[i] += V[c, slot[i]] * V[c, q]
+    for i in range(k):
+        r[i] = 0.0
+        for j in range(k):
+            r[i] += S[i, j] * y[j]
+    sigma, vq2 = 0.0, 0.0
+    for c in range(m):
+        z[c] = V[c, q]
+        for i in range(k):
+            if slot[i] < p:
+                z[c] -= V[c, slot[i]] * r[i]
+        sigma += z[c] * z[c]
+        vq2 += V[c, q] * V[c, q]
+    return sigma, vq2
+
+
+@jit
+def _slacks(V, slot, s0, lam_slots, s):
+    """s (p,) <- s0 - V^T V_W lam_slots: the slacks at the slots' multipliers."""
+    m, p = V.shape
+    x = scratch(m)
+    for c in range(m):
+        x[c] = 0.0
+        for i in range(len(slot)):
+            if slot[i] < p:
+                x[c] += V[c, slot[i]] * lam_slots[i]
+    for j in range(p):
+        s[j] = s0[j]
+        for c in range(m):
+            s[j] -= V[c, j] * x[c]
+
+
+@jit
+def _add(S, r, sigma, j):
+    """S += w w^T / sigma, w = r with -1 in slot j: S of the working set with the new
+    constraint in slot j (the block inverse)."""
+    r[j] = -1.0
+    for a in range(len(r)):
+        for c in range(len(r)):
+            S[a, c] += (r[a] / sigma) * r[c]
+
+
+@jit
+def _drop(S, j):
+    """S -= S_j S_j^T / S_jj: S of the working set without slot j."""
+    k = S.shape[0]
+    w = scratch(k)
+    for a in range(k):
+        w[a] = S[a, j]
+    c = -1.0 / w[j]
+    for a in range(k):
+        for b in range(k):
+            S[a, b] += (c * w[a]) * w[b]
+
+
+@kernel(
+    "void(f8[:, :], f8[:], f8[:, :], f8[:], b1[:], i8, f8, f8, f8[:], f8[:], b1[:], i8[:], i8[:])",
+    "(m,m),(m),(p,m),(p),(p),(),(),()->(m),(p),(p),(),()",
+)
+def dual_active_set(H, g, A, b, warm, max_iter, feas_tol, dep_tol, u, lam, active, status, passes):
+    """One point's QP: u (m,), multipliers lam (p,), the working set `active` (p,), its
+    Status and the passes it took, from the working set `warm` (p,) (none: cold)."""
+    m, p = len(g), len(b)
+    k = min(m, p)
+    W, V = scratch((m, m)), scratch((m, p))
+    Wg, u0, s0, scale, s = scratch(m), scratch(m), scratch(p), scratch(p), scratch(p)
+    S, slam, r, z = scratch((k, k)), scratch(k), scratch(k), scratch(m)
+    slot = index_scratch(k)  # a constraint per slot; p: empty
+    for i in range(p):
+        lam[i] = 0.0
+        active[i] = False
+    passes[0] = 0
+    if not _inverse_cholesky(H, W):
+        u[:] = np.nan
+        status[0] = NOT_CONVEX
+        return
+    for j in range(p):  # V = W A^T
+        for c in range(m):
+            V[c, j] = 0.0
+            for i in range(m):
+                V[c, j] += W[c, i] * A[j, i]
+    for c in range(m):
+        Wg[c] = 0.0
+        for i in range(m):
+            Wg[c] += W[c, i] * g[i]
+    size = 0.0
+    for c in range(m):  # u0 = -W^T W g
+        u0[c] = 0.0
+        for i in range(m):
+            u0[c] -= W[i, c] * Wg[i]
+        size += u0[c] * u0[c]
+    size = np.sqrt(size)
+    impossible = False  # a zero row with b < 0: no u meets it
+    for j in range(p):  # s0 = A u0 - b; slacks compared after scaling by 1/(|a_j| (1 + |u0|))
+        s0[j] = -b[j]
+        row = 0.0
+        for c in range(m):
+            s0[j] -= V[c, j] * Wg[c]
+            row += A[j, c] * A[j, c]
+        # a zero row (0 <= b_j) is no constraint on u: scale 0 leaves it out of the loop,
+        # which can neither satisfy it nor violate it
+        scale[j] = 0.0 if row == 0.0 else 1.0 / (np.sqrt(row) * (1.0 + size))
+        impossible |= row == 0.0 and b[j] < 0.0
+    for i in range(k):
+        slot[i] = p
+        slam[i] = 0.0
+        for c in range(k):
+            S[i, c] = 0.0
+    count = 0
+    for j in range(p):
+        count += warm[j]
+    if 0 < count <= k:  # the warm set's constraints added one by one, kept if dual feasible
+        kept = True
+        for q in range(p):
+            if warm[q]:
+                j = 0
+                while slot[j] < p:
+                    j += 1
+                sigma, vq2 = _direction(V, S, slot, q, r, z)
+                if not sigma > dep_tol * vq2:
+                    kept = False
+                    break
+                _add(S, r, sigma, j)
+                slot[j] = q
+        if kept:
+            for i in range(k):
+                slam[i] = 0.0
+                for c in range(k):
+                    if slot[c] < p:
+                        slam[i] += S[i, c] * s0[slot[c]]
+                kept &= slam[i] >= 0.0
+        if kept:
+            for q in range(p):
+                active[q] = warm[q]
+        else:
+            for i in range(k):
+                slot[i] = p
+                slam[i] = 0.0
+                for c in range(k):
+                    S[i, c] = 0.0
+    _slacks(V, slot, s0, slam, s)
+
+    state = MAX_ITER
+    q, lq = -1, 0.0  # the constraint being added, and its multiplier so far
+    feasible = infeasible = False
+    while passes[0] < max_iter:
+        if q < 0:  # the most violated constraint, or none: solved
+            best, worst = 0, -np.inf
+            for j in range(p):
+                viol = -np.inf if active[j] else s[j] * scale[j]
+                if viol > worst:
+                    best, worst = j, viol
+            if not worst > feas_tol:
+                feasible = True
+                break
+            q = best
+        passes[0] += 1
+        sigma, vq2 = _direction(V, S, slot, q, r, z)
+        free = 0
+        while free < k and slot[free] < p:
+            free += 1
+        t_full = np.inf
+        if free < k and sigma > dep_tol * vq2:
+            t_full = s[q] / sigma
+        t_part, j = np.inf, 0
+        for i in range(k):
+            if slot[i] < p and r[i] > 0.0:  # empty slots' r is only round-off
+                ratio = slam[i] / r[i]
+                if ratio < t_part:
+                    t_part, j = ratio, i
+        if t_full == np.inf and t_part == np.inf:
+            infeasible = True
+            break
+        t = min(t_full, t_part)
+        for i in range(k):
+            slam[i] -= t * r[i]
+        lq += t
+        for c in range(p):  # the slacks fall by t V^T z
+            fall = 0.0
+            for i in range(m):
+                fall += V[i, c] * z[i]
+            s[c] -= t * fall
+        if t_full <= t_part:  # q's slack reaches zero: q joins in slot `free`
+            _add(S, r, sigma, free)
+            active[q] = True
+            slot[free] = q
+            slam[free] = lq
+            q, lq = -1, 0.0
+        else:  # a multiplier reaches zero: slot j leaves
+            _drop(S, j)
+            active[slot[j]] = False
+            slot[j] = p
+            slam[j] = 0.0
+        for i in range(k):  # round-off only: they stay >= 0 by construction
+            slam[i] = max(slam[i], 0.0)
+    if feasible or infeasible:
+        state = INFEASIBLE if infeasible else SOLVED
         # One refinement of the multipliers on the final working set: the rank-one
         # updates of S leave KKT residuals ~1e-11; this takes them to ~1e-13.
-        res = f.gather(s0[sel] - f.slope_times(f.lam))
-        f.lam = f.lam + _mv(f.S, res)
-        lam_out[idx[sel]], active_out[idx[sel]] = f.outputs()
-
-    while it < max_iter:
-        it += 1
-        pick = (q < 0) & ~finished
-        viol = np.where(state.active, -np.inf, state.s * scale)
-        best = np.argmax(viol, axis=-1)
-        feasible = pick & (viol[rows, best] <= feas_tol)
-        q = np.where(pick, best, q)
-
-        r, z, sigma, _ = state.direction(np.maximum(q, 0))
-        free = np.argmax(state.slot, axis=-1)  # an empty slot (index p), if any
-        independent = (sigma > dep_tol * vq2[rows, q]) & (state.slot[rows, free] == p)
-        # Full step: q's slack reaches zero. Partial step: an active multiplier does.
-        t_full = np.where(independent, state.s[rows, q] / np.where(independent, sigma, 1.0), np.inf)
-        shrinking = (state.slot < p) & (r > 0.0)  # empty slots' r is only round-off
-        ratio = np.where(shrinking, state.lam / np.where(shrinking, r, 1.0), np.inf)
-        j = np.argmin(ratio, axis=-1)
-        t_part = ratio[rows, j]
-        infeasible = ~feasible & ~finished & (t_full == np.inf) & (t_part == np.inf)
-        infeasible_any |= infeasible
-        finished |= feasible | infeasible
-        full = (t_full <= t_part) & ~finished
-        drop = (t_full > t_part) & ~finished
-        t = np.where(finished, 0.0, np.minimum(t_full, t_part))
-
-        state.lam = state.lam - t[:, None] * r
-        lq = lq + t
-        state.s = state.s - t[:, None] * np.einsum("nmp,nm->np", state.V, z)
-        # One rank-one update of S per point. Full step, q joins slot `free`:
-        # S += w w^T / sigma with w = r - e_free (the block inverse). Partial step, slot j
-        # leaves: S -= S_j S_j^T / S_jj (the inverse of the smaller block).
-        r[rows, free] = -1.0
-        Sj = state.S[rows, :, j]
-        w = np.where(full[:, None], r, Sj)
-        c = np.where(
-            full,
-            1.0 / np.where(full, sigma, 1.0),
-            np.where(drop, -1.0 / np.where(drop, Sj[rows, j], 1.0), 0.0),
-        )
-        state.S = state.S + (c[:, None] * w)[:, :, None] * w[:, None, :]
-        rf, rd = rows[full], rows[drop]
-        state.active[rf, q[full]] = True
-        state.active[rd, state.slot[rd, j[drop]]] = False
-        state.slot[rf, free[full]] = q[full]
-        state.lam[rf, free[full]] = lq[full]
-        state.slot[rd, j[drop]] = p
-        state.lam[rd, j[drop]] = 0.0
-        state.lam = np.maximum(state.lam, 0.0)  # round-off only: they stay >= 0 by construction
-        lq = np.where(full, 0.0, lq)
-        q = np.where(full, -1, q)
-
-        n_done = np.count_nonzero(finished)
-        if n_done == finished.size or 2 * n_done > finished.size:
-            done = np.flatnonzero(finished)
-            flush(done)
-            status[idx[done]] = np.where(infeasible_any[done], Status.INFEASIBLE, Status.SOLVED)
-            if n_done == finished.size:
-                return it
-            keep = np.flatnonzero(~finished)
-            state, idx, s0 = state.take(keep), idx[keep], s0[keep]
-            scale, vq2 = scale[keep], vq2[keep]
-            q, lq, finished, infeasible_any = (
-                q[keep],
-                lq[keep],
-                finished[keep],
-                infeasible_any[keep],
-            )
-            rows = np.arange(keep.size)
-    # Out of iterations: finished points as usual; the rest report the last dual iterate.
-    done = np.flatnonzero(finished)
-    flush(done)
-    status[idx[done]] = np.where(infeasible_any[done], Status.INFEASIBLE, Status.SOLVED)
-    rest = np.flatnonzero(~finished)
-    lam_out[idx[rest]], active_out[idx[rest]] = state.take(rest).outputs()
-    return it
+        _slacks(V, slot, s0, slam, s)
+        for i in range(k):
+            for c in range(k):
+                if slot[c] < p:
+                    slam[i] += S[i, c] * s[slot[c]]
+    for i in range(k):
+        if slot[i] < p:
+            lam[slot[i]] = max(slam[i], 0.0)
+    for c in range(m):  # u = u0 - W^T V lam
+        Wg[c] = 0.0
+        for j in range(p):
+            Wg[c] += V[c, j] * lam[j]
+    for c in range(m):
+        u[c] = u0[c]
+        for i in range(m):
+            u[c] -= W[i, c] * Wg[i]
+    status[0] = INFEASIBLE if impossible else state
 
 
-def _mv(A, x):
-    """Batched matrix-vector product (..., i, j) x (..., j) -> (..., i)."""
-    return np.einsum("...ij,...j->...i", A, x)
-
-
-def _inverse_cholesky(H):
-    """W = L^-1 (B, m, m) for H = L L^T: row-by-row forward substitution, vectorised over
-    the batch (m is tiny, so the loop over rows is short)."""
-    L = np.linalg.cholesky(H)
-    m = H.shape[-1]
-    W = np.zeros_like(L)
-    d = 1.0 / np.diagonal(L, axis1=-2, axis2=-1)  # (B, m)
-    W[..., 0, 0] = d[..., 0]
-    for i in range(1, m):
-        # Row i of L W = I: L_ii W_i,:i + L_i,:i W_:i,:i = 0.
-        W[..., i, :i] = -_mv(np.swapaxes(W[..., :i, :i], -1, -2), L[..., i, :i]) * d[..., i, None]
-        W[..., i, i] = d[..., i]
-    return W
+EPS = float(np.finfo(float).eps)
+SOLVED, INFEASIBLE, MAX_ITER, NOT_CONVEX = (int(s) for s in Status)

@@ -56,6 +56,45 @@ def kernel(signature: str, layout: str):
     return decorate
 
 
+def _stack_array(dtype):
+    """An intrinsic that makes an uninitialised array of `dtype` on the caller's stack."""
+
+    def make(typingctx, shape):
+        dims = (shape,) if isinstance(shape, types.Integer) else shape
+        if not isinstance(dims, (tuple, types.BaseTuple)) or not all(
+            isinstance(d, types.Integer) for d in dims
+        ):
+            return None
+        array = types.Array(dtype, len(dims), "C")
+
+        def codegen(context, builder, signature, args):
+            if isinstance(shape, types.Integer):
+                values = [args[0]]
+            else:
+                values = cgutils.unpack_tuple(builder, args[0])
+            sizes = [context.cast(builder, v, t, types.intp) for v, t in zip(values, dims)]
+            count = context.get_constant(types.intp, 1)
+            for size in sizes:
+                count = builder.mul(count, size)
+            data = builder.alloca(context.get_data_type(dtype), size=count)
+            itemsize = context.get_constant(
+                types.intp, context.get_abi_sizeof(context.get_data_type(dtype))
+            )
+            strides, stride = [], itemsize
+            for size in reversed(sizes):
+                strides.insert(0, stride)
+                stride = builder.mul(stride, size)
+            out = context.make_array(array)(context, builder)
+            context.populate_array(
+                out, data=data, shape=sizes, strides=strides, itemsize=itemsize, meminfo=None
+            )
+            return out._getvalue()
+
+        return array(shape), codegen
+
+    return make
+
+
 @intrinsic
 def scratch(typingctx, shape):
     """An uninitialised float64 array of `shape` (an int, or a tuple of ints), C-ordered,
@@ -64,35 +103,19 @@ def scratch(typingctx, shape):
     counts wherever it is passed on: more, per point, than a small kernel's maths. It lives
     until that function returns, so a function never returns one, and never calls it
     inside a loop (each call takes more stack until the return)."""
-    dims = (shape,) if isinstance(shape, types.Integer) else shape
-    if not isinstance(dims, (tuple, types.BaseTuple)) or not all(
-        isinstance(d, types.Integer) for d in dims
-    ):
-        return None
-    array = types.Array(types.float64, len(dims), "C")
+    return _stack_array(types.float64)(typingctx, shape)
 
-    def codegen(context, builder, signature, args):
-        if isinstance(shape, types.Integer):
-            values = [args[0]]
-        else:
-            values = cgutils.unpack_tuple(builder, args[0])
-        sizes = [context.cast(builder, v, t, types.intp) for v, t in zip(values, dims)]
-        count = context.get_constant(types.intp, 1)
-        for size in sizes:
-            count = builder.mul(count, size)
-        data = builder.alloca(context.get_data_type(types.float64), size=count)
-        itemsize = context.get_constant(types.intp, 8)
-        strides, stride = [], itemsize
-        for size in reversed(sizes):
-            strides.insert(0, stride)
-            stride = builder.mul(stride, size)
-        out = context.make_array(array)(context, builder)
-        context.populate_array(
-            out, data=data, shape=sizes, strides=strides, itemsize=itemsize, meminfo=None
-        )
-        return out._getvalue()
 
-    return array(shape), codegen
+@intrinsic
+def index_scratch(typingctx, shape):
+    """`scratch` for indices: an uninitialised intp array of `shape` on the caller's stack."""
+    return _stack_array(types.intp)(typingctx, shape)
+
+
+@intrinsic
+def flag_scratch(typingctx, shape):
+    """`scratch` for flags: an uninitialised boolean array of `shape` on the caller's stack."""
+    return _stack_array(types.boolean)(typingctx, shape)
 
 
 try:
