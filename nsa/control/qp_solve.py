@@ -43,6 +43,10 @@ class Status(IntEnum):
     NOT_CONVEX = 3  # H is not positive definite to rounding: nothing is solved
 
 
+SOLVED, INFEASIBLE, MAX_ITER, NOT_CONVEX = (int(s) for s in Status)  # for the compiled code
+EPS = float(np.finfo(float).eps)
+
+
 class QPResult(NamedTuple):
     u: np.ndarray  # (B, m) minimiser (for unfinished points: the last dual iterate's u)
     lam: np.ndarray  # (B, p) multipliers, >= 0, zero outside `active`
@@ -354,7 +358,3 @@ def dual_active_set(H, g, A, b, warm, max_iter, feas_tol, dep_tol, u, lam, activ
         for i in range(m):
             u[c] -= W[i, c] * Wg[i]
     status[0] = INFEASIBLE if impossible else state
-
-
-EPS = float(np.finfo(float).eps)
-SOLVED, INFEASIBLE, MAX_ITER, NOT_CONVEX = (int(s) for s in Status)
