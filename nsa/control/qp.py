@@ -33,6 +33,7 @@ from nsa.control.base import InputLimits
 from nsa.control.nsa import NSA, nsa_command
 from nsa.control.qp_solve import DEP_TOL, FEAS_TOL, SOLVED, default_passes, dual_active_set
 from nsa.core.compiled import flag_scratch, index_scratch, jit, kernel, scratch
+from nsa.core.linalg import inner
 
 BIG = 1e30  # stands for an unlimited bound: finite, so the solver's arithmetic stays finite
 
@@ -62,9 +63,7 @@ def qp_problem(lam, J, f, u_star, G, c, lo, hi, eps, lyapunov, H, g, A, b):
             size += J[r, i] * J[r, i]
     for i in range(m):
         for j in range(m):
-            H[i, j] = 0.0
-            for r in range(n):
-                H[i, j] += J[r, i] * J[r, j]
+            H[i, j] = inner(J[:, i], J[:, j])
         H[i, i] += eps * (size / m)
         for j in range(m):
             H[i, j] *= 2.0
@@ -78,18 +77,14 @@ def qp_problem(lam, J, f, u_star, G, c, lo, hi, eps, lyapunov, H, g, A, b):
         b[a] = (hi[a] if np.isfinite(hi[a]) else BIG) - c[a]
         b[k + a] = c[a] - (lo[a] if np.isfinite(lo[a]) else -BIG)
     if lyapunov:
-        row, lam_size, along = 0.0, 0.0, 0.0
         for i in range(m):
             A[2 * k, i] = 0.0
             for r in range(n):
                 A[2 * k, i] -= lam[r] * J[r, i]
-            row += A[2 * k, i] * A[2 * k, i]
-        for r in range(n):
-            lam_size += lam[r] * lam[r]
-            along += lam[r] * f[r]
-        if np.sqrt(row) <= ROUNDING * np.sqrt(lam_size) * np.sqrt(size):
+        row = inner(A[2 * k], A[2 * k])
+        if np.sqrt(row) <= ROUNDING * np.sqrt(inner(lam, lam)) * np.sqrt(size):
             A[2 * k, :] = 0.0
-        b[2 * k] = along
+        b[2 * k] = inner(lam, f)
 
 
 @jit

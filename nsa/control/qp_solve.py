@@ -34,6 +34,7 @@ from typing import NamedTuple
 import numpy as np
 
 from nsa.core.compiled import index_scratch, jit, kernel, scratch
+from nsa.core.linalg import inner, matvec
 
 
 class Status(IntEnum):
@@ -139,23 +140,14 @@ def _direction(V, S, slot, q, r, z):
     k = len(slot)
     y = scratch(k)
     for i in range(k):
-        y[i] = 0.0
-        if slot[i] < p:
-            for c in range(m):
-                y[i] += V[c, slot[i]] * V[c, q]
-    for i in range(k):
-        r[i] = 0.0
-        for j in range(k):
-            r[i] += S[i, j] * y[j]
-    sigma, vq2 = 0.0, 0.0
+        y[i] = inner(V[:, slot[i]], V[:, q]) if slot[i] < p else 0.0
+    matvec(S, y, r)
     for c in range(m):
         z[c] = V[c, q]
         for i in range(k):
             if slot[i] < p:
                 z[c] -= V[c, slot[i]] * r[i]
-        sigma += z[c] * z[c]
-        vq2 += V[c, q] * V[c, q]
-    return sigma, vq2
+    return inner(z, z), inner(V[:, q], V[:, q])
 
 
 @jit
@@ -220,13 +212,8 @@ def dual_active_set(H, g, A, b, warm, max_iter, feas_tol, dep_tol, u, lam, activ
         return
     for j in range(p):  # V = W A^T
         for c in range(m):
-            V[c, j] = 0.0
-            for i in range(m):
-                V[c, j] += W[c, i] * A[j, i]
-    for c in range(m):
-        Wg[c] = 0.0
-        for i in range(m):
-            Wg[c] += W[c, i] * g[i]
+            V[c, j] = inner(W[c], A[j])
+    matvec(W, g, Wg)
     size = 0.0
     for c in range(m):  # u0 = -W^T W g
         u0[c] = 0.0
@@ -320,10 +307,7 @@ def dual_active_set(H, g, A, b, warm, max_iter, feas_tol, dep_tol, u, lam, activ
             slam[i] -= t * r[i]
         lq += t
         for c in range(p):  # the slacks fall by t V^T z
-            fall = 0.0
-            for i in range(m):
-                fall += V[i, c] * z[i]
-            s[c] -= t * fall
+            s[c] -= t * inner(V[:, c], z)
         if t_full <= t_part:  # q's slack reaches zero: q joins in slot `free`
             _add(S, r, sigma, free)
             active[q] = True
@@ -349,10 +333,7 @@ def dual_active_set(H, g, A, b, warm, max_iter, feas_tol, dep_tol, u, lam, activ
     for i in range(k):
         if slot[i] < p:
             lam[slot[i]] = max(slam[i], 0.0)
-    for c in range(m):  # u = u0 - W^T V lam
-        Wg[c] = 0.0
-        for j in range(p):
-            Wg[c] += V[c, j] * lam[j]
+    matvec(V, lam, Wg)  # u = u0 - W^T V lam
     for c in range(m):
         u[c] = u0[c]
         for i in range(m):
