@@ -153,7 +153,7 @@ class _Batched:
 
     def __call__(self, *args, **kwargs):
         if self.ufunc is None:
-            with build_lock():
+            with build_lock(), NOTICE.build():
                 if self.ufunc is None:
                     self.ufunc = numba.guvectorize(
                         [self.signature], self.layout, nopython=True, cache=True
@@ -164,28 +164,50 @@ class _Batched:
 class CompileNotice(event.Listener):
     """Times the compiles numba runs in this process (not what it loads from its cache) and
     says, at the first, that compiling has begun. Compiles nest (a function compiles what it
-    calls) and run one at a time under numba's lock: the outermost ones are timed."""
+    calls) and run one at a time under numba's lock: the outermost ones are timed. numba
+    compiles a generalized ufunc's own kernel without its compile event (only the helpers
+    the kernel calls fire one), so a gufunc's build is a span of its own (`build`), timed
+    as a compile where numba compiled anything inside it: a build from the cache is not."""
 
     def __init__(self):
-        self.depth = 0
+        self.depth = 0  # open compiles and builds
         self.seconds = 0.0
         self.started = 0.0
+        self.compiled = False  # whether the outermost open span compiled
+        self.announced = False
 
     def on_start(self, ev) -> None:
-        if self.depth == 0:
-            if self.seconds == 0.0:
-                print(
-                    "nsa: compiling the control laws and kernels, once after an install or "
-                    "an update (cached for later runs) ...",
-                    file=sys.stderr,
-                    flush=True,
-                )
-            self.started = time.perf_counter()
-        self.depth += 1
+        if not self.announced:
+            print(
+                "nsa: compiling the control laws and kernels, once after an install or "
+                "an update (cached for later runs) ...",
+                file=sys.stderr,
+                flush=True,
+            )
+            self.announced = True
+        self._enter()
+        self.compiled = True
 
     def on_end(self, ev) -> None:
-        self.depth -= 1
+        self._leave()
+
+    @contextlib.contextmanager
+    def build(self):
+        """A generalized ufunc's build, compiled or loaded from the cache."""
+        self._enter()
+        try:
+            yield
+        finally:
+            self._leave()
+
+    def _enter(self) -> None:
         if self.depth == 0:
+            self.started, self.compiled = time.perf_counter(), False
+        self.depth += 1
+
+    def _leave(self) -> None:
+        self.depth -= 1
+        if self.depth == 0 and self.compiled:
             self.seconds += max(time.perf_counter() - self.started, 1e-9)
 
 
