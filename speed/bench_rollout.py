@@ -435,7 +435,7 @@ def main() -> None:
                 f"bare_batch_{t}",
             )
     ratios = {name: spread(np.divide(us[a], us[b])) for name, (_, a, b) in ratio_defs.items()}
-    chosen = default_lanes(system, x0, threads)  # what closed_loop_all ran: its probe's pick
+    chosen = default_lanes(len(x0), threads)  # what closed_loop_all ran
     times = {name: spread(v) for name, v in us.items()}
 
     print(

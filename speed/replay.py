@@ -24,6 +24,7 @@ An empty line or the end of stdin ends it.
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import sys
@@ -42,6 +43,14 @@ try:
     from nsa.run.lanes import default_lanes
 except ImportError:  # a source tree from before lanes had their module (--tree)
     from nsa.run.rollout import default_lanes
+
+
+def lanes_of(system, x0: np.ndarray, threads: int) -> int:
+    """The lanes a rollout of the starts x0 takes by default in this source tree: by their
+    count, or, in a tree from before that rule (--tree), by a probe of the system too."""
+    if len(inspect.signature(default_lanes).parameters) == 3:
+        return default_lanes(system, x0, threads)
+    return default_lanes(len(x0), threads)
 
 
 @dataclass
@@ -152,7 +161,7 @@ def serve(system, benchmark, args, tapes: dict[str, Tape], out) -> None:
             return
         nthread = int(line)
         answer = {"rollout_s": {}, "replay_s": {}, "mismatch": 0.0}
-        answer["lanes"] = default_lanes(system, x0, nthread or os.cpu_count() or 1)
+        answer["lanes"] = lanes_of(system, x0, nthread or os.cpu_count() or 1)
         for label, tape in tapes.items():
             answer["rollout_s"][label] = closed_loop(system, benchmark, args, label, nthread)
             seconds, gap = replay(system, benchmark, tape, nthread)

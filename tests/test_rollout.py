@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from nsa.benchmark import benchmark_path, load_benchmark
+from nsa.run.lanes import default_lanes
 from nsa.run.rollout import Episode, Rollout, concatenate, rollout, run_episode, sampled_steps
 from nsa.systems import get_system, system_names
 
@@ -52,15 +53,22 @@ def test_lanes_give_the_outcome_of_one_batch(name, benchmark, horizon):
 
 
 @pytest.mark.parametrize("name", ["unicycle", "underwater_vehicle"])
-def test_default_lanes_give_the_outcome_of_one_batch(name):
-    # 128 starts on 2 threads: two lanes of 64 possible, so the default probes a copy of
-    # the system for what a step costs (the unicycle's: lanes; the vehicle's: one Batch);
-    # neither the probe nor the choice may change what the sweep computes.
-    one = run(name, None, 1, points=128, horizon=0.1)
-    default = run(name, None, None, points=128, horizon=0.1)
+@pytest.mark.parametrize("points", [127, 128])
+def test_default_lanes_give_the_outcome_of_one_batch(name, points):
+    # on 2 threads: 127 starts run in one Batch, 128 in two lanes of 64 (default_lanes);
+    # neither may change what the sweep computes
+    one = run(name, None, 1, points=points, horizon=0.1)
+    default = run(name, None, None, points=points, horizon=0.1)
     for key, value in one.records.items():
         np.testing.assert_array_equal(value, default.records[key], err_msg=key)
     np.testing.assert_array_equal(one.trajectory, default.trajectory)
+
+
+def test_default_lanes_give_each_lane_its_share_of_starts():
+    assert default_lanes(127, 2) == 1 and default_lanes(128, 2) == 2
+    assert default_lanes(10_000, 2) == 2 and default_lanes(10_000, 1) == 1
+    assert default_lanes(200, 4) == 3  # as many lanes as get MIN_LANE_POINTS each
+    assert default_lanes(0, 2) == 1
 
 
 @pytest.mark.parametrize("lanes", [0, 13])

@@ -251,12 +251,12 @@ def run_episode(
 
     `nthread` CPU threads (0: all) run it as `lanes` sub-batches side by side, each its
     own Batch on nthread / lanes threads and its own (shallow) copy of the system. One
-    Batch's threads share out the physics only, and the controller's numpy then runs
-    alone between steps; lanes overlap one lane's numpy with another's physics
-    (Batch.step releases the GIL). Each simulation is independent of the others, so the
-    outcome is the same whatever the lanes (tests/test_rollout.py). By default (None)
-    `nsa.run.lanes.default_lanes` picks them; an `observer` needs the one Batch, so it runs
-    one lane.
+    Batch's threads share out the physics only, and the Python between the steps (the
+    law, the maps, the records) then runs alone; lanes overlap one lane's Python with
+    another's physics (Batch.step releases the GIL). Each simulation is independent of the
+    others, so the outcome is the same whatever the lanes (tests/test_rollout.py). By
+    default (None) `nsa.run.lanes.default_lanes` picks them from the starts' count; an
+    `observer` needs the one Batch, so it runs one lane.
 
     `observer(k, batch, diverged)`, if given, sees the batch after every step k (k = 0
     before the first) and which simulations have diverged by then, e.g. to render frames.
@@ -271,7 +271,7 @@ def run_episode(
     B = len(x0)
     threads = nthread or os.cpu_count() or 1
     if lanes is None:
-        lanes = 1 if observer is not None else default_lanes(system, x0, threads)
+        lanes = 1 if observer is not None else default_lanes(B, threads)
     if not 1 <= lanes <= max(1, B) or (observer is not None and lanes > 1):
         raise ValueError(f"lanes must be 1 to {B} (1 with an observer), got {lanes}")
     bar = tqdm(
