@@ -27,8 +27,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_job import SYSTEMS
+
 HERE = Path(__file__).resolve().parents[1]
-SYSTEMS = ("unicycle", "tailed_robot", "underwater_vehicle", "underwater_heave", "floating_arm")
 COMPILED = re.compile(r"nsa: compiled in ([0-9.]+) s")
 
 
