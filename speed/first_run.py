@@ -25,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 from bench_job import SYSTEMS
@@ -34,11 +35,13 @@ COMPILED = re.compile(r"nsa: compiled in ([0-9.]+) s")
 
 
 def fresh_copy(into: Path) -> Path:
-    """This package copied into `into` as its wheel installs it (pyproject's force-include:
-    the models and benchmark files in nsa/data/), without any cached compiled code."""
+    """This package copied into `into` as its wheel installs it (the folders pyproject's
+    force-include puts inside it: the models and benchmark files in nsa/data/), without
+    any cached compiled code."""
     shutil.copytree(HERE / "nsa", into / "nsa", ignore=shutil.ignore_patterns("__pycache__"))
-    for folder in ("models", "benchmarks"):
-        shutil.copytree(HERE / folder, into / "nsa" / "data" / folder)
+    wheel = tomllib.loads((HERE / "pyproject.toml").read_text())["tool"]["hatch"]["build"]
+    for source, target in wheel["targets"]["wheel"]["force-include"].items():
+        shutil.copytree(HERE / source, into / target)
     return into
 
 
