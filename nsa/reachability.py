@@ -30,6 +30,7 @@ import json
 import sys
 from dataclasses import asdict, dataclass, replace
 from datetime import UTC, datetime
+from typing import NamedTuple
 
 import numpy as np
 
@@ -200,28 +201,50 @@ def com_height(system, x0: np.ndarray) -> np.ndarray:
     return np.array(placed(system, x0).subtree_com[:, system.attitude.layout.root, 2])
 
 
+class Problem(NamedTuple):
+    """What the search plans from, per start: the twin, the attitude (B, 4), the steering
+    joints (B, 2) and the angular momentum (B, 3) at the start, the target quaternion (4,),
+    the tolerance (rad), the plan's twin steps (B,) and whether it ends in a landing (B,)."""
+
+    twin: MomentumTwin
+    quat: np.ndarray
+    q: np.ndarray
+    momentum: np.ndarray
+    target: np.ndarray
+    tolerance: float
+    steps: np.ndarray
+    landing: np.ndarray
+
+
+def problem(system, benchmark: Benchmark) -> Problem:
+    """The search's problem from the benchmark's starts, target and tolerance."""
+    x0 = benchmark.initial_states(system)
+    setup = system.setup(x0)
+    if not np.allclose(setup[:, 2], setup[0, 2]):  # the tables hold the leg as at start 0
+        raise BenchmarkError(
+            f"{benchmark.name}: the planner needs one leg compression for all starts"
+        )
+    return Problem(
+        MomentumTwin.of(system, x0[0]),
+        start_quat(x0),
+        setup[:, :2].copy(),
+        start_momentum(system, x0),
+        so3.rotvec_to_quat(benchmark.target_state(system)[None, :3])[0],
+        float(np.deg2rad(benchmark.tolerance["orientation"])),
+        *plan_steps(system, benchmark, x0),
+    )
+
+
 def plan(
     system, benchmark: Benchmark, budget: Budget, seed: int = 0, progress: bool = True
 ) -> dict:
     """The ceiling of `benchmark` on `system`: per start the twin's angle (rad) and whether the
     replayed path converges by the benchmark's rule."""
     x0 = benchmark.initial_states(system)
-    target = so3.rotvec_to_quat(benchmark.target_state(system)[None, :3])[0]
-    tolerance = float(np.deg2rad(benchmark.tolerance["orientation"]))
-    steps, landing = plan_steps(system, benchmark, x0)
-    twin = MomentumTwin.of(system, x0[0])
-    setup = system.setup(x0)
-    if not np.allclose(setup[:, 2], setup[0, 2]):  # the tables hold the leg as at start 0
-        raise BenchmarkError(
-            f"{benchmark.name}: the planner needs one leg compression for all starts"
-        )
-    quat, q = start_quat(x0), setup[:, :2].copy()
-    momentum = start_momentum(system, x0)
+    p = problem(system, benchmark)
     rng = np.random.default_rng(seed)
-    knots, cost = search(
-        twin, quat, q, momentum, target, tolerance, steps, landing, budget, rng, progress
-    )
-    _, _, _, qs, us = twin.run(quat, q, momentum, knots, steps, TWIN_DT, target, True)
+    knots, cost = search(*p, budget, rng, progress)
+    _, _, _, qs, us = p.twin.run(p.quat, p.q, p.momentum, knots, p.steps, TWIN_DT, p.target, True)
     follower = PathFollower(system, qs, us)
     replayed = rollout(
         system,
