@@ -7,9 +7,10 @@ the closed loop on MuJoCo.
 For each, per start: the paths run on a model (the twin's, or the planner's
 `System.prediction`), the model steps they take, and how many starts are brought within
 tolerance. The search counts the starts its twin path brings within tolerance (the
-ceiling then replays those paths on MuJoCo); the planners count their runs on MuJoCo. A twin step is 5 ms and a planner's model step
-is a knot's Euler step (12.5 ms on the tailed robot): the two are alike in their work
-(the twin's tables, the attitude's step), not in their length.
+ceiling then replays those paths on MuJoCo); the planners count their runs on MuJoCo. A
+twin step is 5 ms and a planner's model step is a knot's Euler step (12.5 ms on the
+tailed robot): the two are alike in their work (the twin's tables, the attitude's step),
+not in their length.
 
     python scripts/search_budget.py --benchmark jump_mpc --restarts 1 4 16 64 \
         --json results/tailed_robot/search_budget/jump_mpc.json
