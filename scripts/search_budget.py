@@ -65,8 +65,8 @@ def search_work(system, benchmark, restarts: int, seed: int) -> dict:
 
 
 def planner_work(system, benchmark, label: str, controller) -> dict:
-    """`controller`'s closed loop on MuJoCo: per start the plans it runs on its model (its
-    model steps, and the plans' count, over its plan's steps), and its converged runs."""
+    """`controller`'s closed loop on MuJoCo: per start its model steps and its paths (those
+    steps over a path's: knots and tail, each of `substeps`), and its converged runs."""
     models = []
 
     def counted_prediction(*args, predict=system.prediction):
@@ -75,12 +75,14 @@ def planner_work(system, benchmark, label: str, controller) -> dict:
 
     system.prediction = counted_prediction  # the runner asks the system for its model
     x0 = benchmark.initial_states(system)
-    run = rollout(
-        system, controller, x0, benchmark.target_state(system), benchmark.horizon,
-        benchmark.tolerances(system), sensing=benchmark.sensing, progress=False,
-        model_values=benchmark.model_values(system),
-    )  # fmt: skip
-    del system.prediction
+    try:
+        run = rollout(
+            system, controller, x0, benchmark.target_state(system), benchmark.horizon,
+            benchmark.tolerances(system), sensing=benchmark.sensing, progress=False,
+            model_values=benchmark.model_values(system),
+        )  # fmt: skip
+    finally:
+        del system.prediction
     steps = sum(m.steps for m in models) / len(x0)
     per_path = controller.knots + round(controller.tail / controller.knot_time)
     per_path *= controller.substeps

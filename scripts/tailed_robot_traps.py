@@ -11,7 +11,8 @@ With `--benchmark flight_mpc --controllers mpc nsa_mpc` it does the same for the
 and counts too, where the benchmark has a ceiling, the unconverged runs that the ceiling's
 search reached (the starts a planner misses though a path exists):
 
-    python scripts/tailed_robot_traps.py --benchmark flight_mpc --controllers mpc nsa_mpc \
+    python scripts/tailed_robot_traps.py --benchmark flight_mpc \
+        --controllers mpc nsa_mpc nsa_mpc_ikc_start nsa_mpc_no_null_weight \
         > results/tailed_robot/flight_mpc/traps.txt
 
 `--trace 1 94 132` runs those starts alone and prints, every 50 ms, each one's error, tail
