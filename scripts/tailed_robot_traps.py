@@ -52,31 +52,33 @@ for label in args.controllers or list(built):
     controller = built[label]
     end = {}
 
-    def at_end(k, batch, diverged, controller=controller, end=end, label=label):
-        if args.trace and k % 50 == 0:
-            o = robot.observe(batch)
-            lam = np.asarray(controller.K) * robot.error(np.zeros(3), o.x)
-            cos = np.abs(np.einsum("bi,bi->b", null_direction.batch(o.J), lam))
+    def observe(k, batch, diverged, controller=controller, end=end, label=label):
+        tracing = args.trace and k % 50 == 0
+        if not (tracing or k == steps):
+            return
+        o = robot.observe(batch)
+        e = robot.error(np.zeros(3), o.x)
+        lam = np.asarray(controller.K) * e
+        t = null_direction.batch(o.J)
+        cos = np.abs(np.einsum("bi,bi->b", t, lam)) / np.linalg.norm(lam, axis=1)
+        q = batch.qpos[:, robot.stops.qpos]
+        if tracing:
             rates = robot.control_range(batch)
             descent = np.einsum("bij,bj->bi", np.linalg.pinv(o.J), lam)  # J+ lambda
             for i, start in enumerate(args.trace):
                 print(
                     f"  {label} start {start}, {k * robot.dt:.2f} s: error "
                     f"{np.rad2deg(np.linalg.norm(lam[i])):.2f} deg, tail "
-                    f"{np.round(np.rad2deg(batch.qpos[i, robot.stops.qpos]), 1).tolist()} deg, "
-                    f"|cos(lambda, t)| {cos[i] / np.linalg.norm(lam[i]):.3f}, descent J+ "
+                    f"{np.round(np.rad2deg(q[i]), 1).tolist()} deg, "
+                    f"|cos(lambda, t)| {cos[i]:.3f}, descent J+ "
                     f"lambda {np.round(descent[i], 4).tolist()}, admissible rates "
                     f"{np.round(rates[i], 3).tolist()} rad/s"
                 )
         if k == steps:
-            o = robot.observe(batch)
-            lam = np.asarray(controller.K) * robot.error(np.zeros(3), o.x)
-            t = null_direction.batch(o.J)
-            end["cos"] = np.abs(np.einsum("bi,bi->b", t, lam)) / np.linalg.norm(lam, axis=1)
-            q = batch.qpos[:, robot.stops.qpos]
+            end["cos"] = cos
             lo, hi = robot.stops.range.T
             end["margin"] = np.rad2deg(np.minimum(q - lo, hi - q)).min(axis=1)
-            end["angle"] = np.linalg.norm(robot.error(np.zeros(3), o.x), axis=1)
+            end["angle"] = np.linalg.norm(e, axis=1)
 
     r = rollout(
         robot,
@@ -88,7 +90,7 @@ for label in args.controllers or list(built):
         sensing=benchmark.sensing,
         nthread=1,
         progress=False,
-        observer=at_end,
+        observer=observe,
         model_values=benchmark.model_values(robot),
     )
     bad = ~r.records["converged"]
