@@ -84,8 +84,7 @@ def planner_work(system, benchmark, label: str, controller) -> dict:
     finally:
         del system.prediction
     steps = sum(m.steps for m in models) / len(x0)
-    per_path = controller.knots + round(controller.tail / controller.knot_time)
-    per_path *= controller.substeps
+    per_path = (controller.knots + controller.tail_knots) * controller.substeps
     return {
         "controller": label,
         "converged": int(np.sum(run.records["converged"])),

@@ -309,7 +309,7 @@ class Planning:
 
     def _plan(self, e, J, f, limits, model):
         B, n, m = *J.shape[:2], J.shape[-1]
-        H, T = self.knots, round(self.tail / self.knot_time)
+        H, T = self.knots, self.tail_knots
         h = self.knot_time
         weights = np.array([h, self.running, self.terminal, self.effort, self.avoid_weight])
         K = np.asarray(self.K)
@@ -453,6 +453,11 @@ class Planning:
     @property
     def knot_time(self) -> float:
         return self.plan_horizon / self.knots
+
+    @property
+    def tail_knots(self) -> int:
+        """The knots of the base law's tail, each of `knot_time`."""
+        return round(self.tail / self.knot_time)
 
 
 @dataclass(frozen=True)
